@@ -1,0 +1,136 @@
+"""Simulated runs against theory and an independent high-accuracy integration."""
+
+import csv
+
+import numpy as np
+import pytest
+
+import twolink_ctl as tc
+from conftest import LAW_NAMES
+from reference import reference_run
+
+T = np.linspace(0, 10, 1000)
+
+
+@pytest.fixture(scope="module")
+def references():
+    return {law: reference_run(law, T) for law in LAW_NAMES}
+
+
+@pytest.mark.parametrize("law", LAW_NAMES)
+def test_default_solver_matches_independent_reference(law, default_results, references):
+    r, ref = default_results[law], references[law]
+    np.testing.assert_array_equal(r.t, T)
+    assert np.max(np.abs(r.q - ref["q"])) < 1e-9      # promised: 1e-6 rad
+    assert np.max(np.abs(r.dq - ref["dq"])) < 1e-8
+    assert np.max(np.abs(r.e - ref["e"])) < 1e-9
+    assert np.max(np.abs(r.tau - ref["tau"])) < 1e-6  # promised: 1e-4 N m
+    if law == "pid":
+        assert np.max(np.abs(r.eps - ref["eps"])) < 1e-9
+    else:
+        assert r.eps is None
+
+
+def test_computed_torque_error_is_the_critically_damped_solution(default_results):
+    """With the exact model, law ct gives e'' + Kv e' + Kp e = 0 (Kv=20, Kp=100)."""
+    r = default_results["ct"]
+    t = r.t
+    e0 = np.array([0.0 - 0.1, 0.1 - 0.0])
+    de0 = np.array([0.1 * np.pi, 0.0])
+    exact = (e0[:, None] + (de0 + 10 * e0)[:, None] * t) * np.exp(-10 * t)
+    np.testing.assert_allclose(r.e, exact, rtol=0, atol=1e-10)
+    assert np.max(np.abs(r.e[:, t > 5])) < 1e-12
+
+
+@pytest.mark.parametrize("kp,kv", [(25.0, 6.0), (400.0, 30.0)])
+def test_computed_torque_error_obeys_the_linear_ode_for_other_gains(kp, kv):
+    r = tc.simulate("ct", kp=kp, kv=kv, tf=3.0, samples=301)
+    lam = np.roots([1, kv, kp])
+    e0 = r.e[:, 0]
+    de0 = r.de[:, 0]
+    # e = c1 exp(l1 t) + c2 exp(l2 t), distinct roots
+    c2 = (de0 - lam[0] * e0) / (lam[1] - lam[0])
+    c1 = e0 - c2
+    exact = np.real(c1[:, None] * np.exp(lam[0] * r.t) + c2[:, None] * np.exp(lam[1] * r.t))
+    np.testing.assert_allclose(r.e, exact, atol=1e-9)
+
+
+def test_model_mismatch_breaks_the_exact_cancellation():
+    wrong = tc.ArmParams(m2=1.5)
+    r = tc.simulate("ct", model=wrong, tf=4.0, samples=401)
+    assert r.scenario.controller_model == wrong
+    ref = reference_run("ct", r.t, model=(1.0, 1.5, 1.0, 1.0, 9.8))
+    np.testing.assert_allclose(r.q, ref["q"], atol=1e-9)
+    assert np.max(np.abs(r.e[:, r.t > 3])) > 1e-4  # no longer decays to zero
+
+
+def test_seed_solver_settings_reproduce_the_seed_within_its_accuracy(references):
+    for law in ("ct", "pid"):
+        r = tc.simulate(law, **tc.SEED_SOLVER)
+        assert r.scenario.method == "RK23" and r.scenario.rtol == 1e-3
+        err = np.max(np.abs(r.q - references[law]["q"]))
+        # ode23's own error at RelTol 1e-3: visible, but well below the signal.
+        assert 1e-6 < err < 1e-3
+
+
+def test_laws_rank_as_the_lesson_says(default_results):
+    """ct tracks exactly; dropping terms costs accuracy; the integral wins some back."""
+    late = {law: np.max(np.abs(r.e[:, r.t > 5])) for law, r in default_results.items()}
+    assert late["ct"] < 1e-12
+    assert 1e-5 < late["ct-gravity"] < 1e-3
+    assert late["pd-gravity"] > 5 * late["ct-gravity"]
+    assert late["pid"] < late["pd-gravity"]
+
+
+def test_result_fields_and_shapes(default_results):
+    r = default_results["pid"]
+    assert r.law.name == "pid" and isinstance(r.scenario, tc.Scenario)
+    for name in ("q", "dq", "q_desired", "dq_desired", "e", "de", "tau", "eps"):
+        assert getattr(r, name).shape == (2, 1000), name
+    np.testing.assert_allclose(r.e, r.q_desired - r.q, atol=1e-15)
+    q_d, dq_d, _ = tc.SinusoidTrajectory().desired(r.t)
+    np.testing.assert_allclose(r.q_desired, q_d, atol=1e-15)
+    np.testing.assert_allclose(r.q[:, 0], [0.1, 0.0])
+    assert r.response.time.shape == (1000,)
+    assert not r.diverged and r.diverged_at is None and r.nfev > 100
+    assert r.tool.shape == (2, 1000)
+
+
+def test_overrides_are_applied_and_checked():
+    r = tc.simulate("pd-gravity", tf=2.0, samples=21, kv=30)
+    assert r.t[-1] == 2.0 and r.t.size == 21 and r.scenario.kv == 30.0
+    with pytest.raises(tc.ParameterError, match="did you mean 'kp'"):
+        tc.simulate("ct", kpp=3)
+    with pytest.raises(tc.ParameterError, match="samples"):
+        tc.simulate("ct", samples=1)
+
+
+def test_csv_has_the_documented_columns_at_full_precision(tmp_path, default_results):
+    for law in ("ct", "pid"):
+        r = default_results[law]
+        path = tmp_path / f"{law}.csv"
+        r.to_csv(path)
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+        header = ["t", "q1", "q2", "dq1", "dq2", "q1d", "q2d", "e1", "e2", "tau1", "tau2"]
+        assert rows[0] == header + (["eps1", "eps2"] if law == "pid" else [])
+        data = np.array(rows[1:], dtype=float)
+        assert data.shape == (1000, len(rows[0]))
+        np.testing.assert_array_equal(data[:, 0], r.t)
+        np.testing.assert_array_equal(data[:, 1:3].T, r.q)
+        np.testing.assert_array_equal(data[:, 9:11].T, r.tau)
+        if law == "pid":
+            np.testing.assert_array_equal(data[:, 11:].T, r.eps)
+        assert not list(tmp_path.glob("*.part"))
+
+
+def test_unstable_integral_gain_is_reported_as_divergence():
+    r = tc.simulate("pid", ki=2500.0, tf=20.0, samples=2001)
+    assert r.diverged and 0 < r.diverged_at < 20.0
+    assert r.t[-1] == pytest.approx(r.diverged_at)
+    assert np.all(np.isfinite(r.q)) and r.q.shape[1] == r.t.size < 2001
+
+
+def test_just_below_the_stability_limit_converges():
+    r = tc.simulate("pid", ki=1500.0, tf=10.0, samples=201)
+    assert not r.diverged

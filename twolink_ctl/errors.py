@@ -1,0 +1,65 @@
+"""Exceptions raised by twolink_ctl.
+
+Every problem with what a user supplied (a parameter, a model file, a
+command-line value) is a :class:`ParameterError`, a subclass of
+:class:`ValueError`, so ``except ValueError`` keeps working for callers that
+do not know this package.  Its message names the field, the value, the file
+and line where they are known, and what is allowed.
+"""
+
+from __future__ import annotations
+
+__all__ = ["ParameterError", "SimulationError"]
+
+
+class ParameterError(ValueError):
+    """A value given by the user is not allowed.
+
+    Attributes
+    ----------
+    field : str or None
+        Dotted name of the offending field, e.g. ``"arm.m1"``.
+    value : object
+        The rejected value (``None`` when the field is missing).
+    allowed : str or None
+        What would have been accepted, in words.
+    source : str or None
+        The file the value came from, if any.
+    line : int or None
+        Line number in `source`, where it is known.
+    """
+
+    def __init__(self, message, *, field=None, value=None, allowed=None,
+                 source=None, line=None):
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        self.source = source
+        self.line = line
+        self.reason = message
+        super().__init__(self._compose())
+
+    def _compose(self):
+        where = ""
+        if self.source is not None:
+            where = f"{self.source}"
+            if self.line is not None:
+                where += f", line {self.line}"
+            where += ": "
+        text = where + self.reason
+        if self.allowed:
+            text += f" (allowed: {self.allowed})"
+        return text
+
+    def located(self, source, line=None):
+        """Return a copy of this error that names the file (and line)."""
+        return ParameterError(self.reason, field=self.field, value=self.value,
+                              allowed=self.allowed, source=source,
+                              line=line if line is not None else self.line)
+
+
+class SimulationError(RuntimeError):
+    """The ODE solver could not integrate the closed loop.
+
+    The message carries the solver's own reason.
+    """

@@ -1,0 +1,97 @@
+"""Checks of user-supplied values, shared by every parameter dataclass.
+
+Each check returns the value in canonical form (``float``, ``int`` or a tuple
+of floats) or raises :class:`~twolink_ctl.errors.ParameterError` naming the
+field, the value and what is allowed.  The dataclasses call these in
+``__post_init__``, so a value is checked once, wherever it came from (Python,
+a model file or the command line).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+
+from .errors import ParameterError
+
+__all__ = [
+    "finite_number", "positive_number", "nonnegative_number",
+    "whole_number", "finite_vector", "suggest",
+]
+
+
+def _describe(value):
+    return repr(value) if not isinstance(value, str) else f"'{value}'"
+
+
+def finite_number(field, value, allowed="a finite number"):
+    """Return `value` as a float, or raise if it is not a finite real number."""
+    # bool is an int subclass; "true" for a mass is a typo, not a number.
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterError(
+            f"{field} must be a number, got {_describe(value)}",
+            field=field, value=value, allowed=allowed)
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParameterError(
+            f"{field} must be finite, got {value!r}",
+            field=field, value=value, allowed=allowed)
+    return value
+
+
+def positive_number(field, value):
+    """Return `value` as a float, or raise unless it is finite and > 0."""
+    allowed = "a finite number > 0"
+    value = finite_number(field, value, allowed)
+    if not value > 0:
+        raise ParameterError(f"{field} must be positive, got {value!r}",
+                             field=field, value=value, allowed=allowed)
+    return value
+
+
+def nonnegative_number(field, value):
+    """Return `value` as a float, or raise unless it is finite and >= 0."""
+    allowed = "a finite number >= 0"
+    value = finite_number(field, value, allowed)
+    if value < 0:
+        raise ParameterError(f"{field} must not be negative, got {value!r}",
+                             field=field, value=value, allowed=allowed)
+    return value
+
+
+def whole_number(field, value, minimum):
+    """Return `value` as an int, or raise unless it is an integer >= `minimum`."""
+    allowed = f"a whole number >= {minimum}"
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ParameterError(
+            f"{field} must be a whole number, got {_describe(value)}",
+            field=field, value=value, allowed=allowed)
+    value = int(value)
+    if value < minimum:
+        raise ParameterError(f"{field} must be at least {minimum}, got {value}",
+                             field=field, value=value, allowed=allowed)
+    return value
+
+
+def finite_vector(field, value, length):
+    """Return `value` as a tuple of `length` finite floats, or raise."""
+    allowed = f"a list of {length} finite numbers"
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise ParameterError(
+            f"{field} must be a list of {length} numbers, got {_describe(value)}",
+            field=field, value=value, allowed=allowed)
+    if len(value) != length:
+        raise ParameterError(
+            f"{field} must have {length} entries, got {len(value)}",
+            field=field, value=value, allowed=allowed)
+    return tuple(finite_number(f"{field}[{i}]", v, allowed)
+                 for i, v in enumerate(value))
+
+
+def suggest(name, choices):
+    """Return ``" (did you mean 'x'?)"`` for a near miss of `name`, else ``""``."""
+    close = difflib.get_close_matches(str(name), list(choices), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
