@@ -1,0 +1,222 @@
+"""What the command-line tools share: scenario options, output folders, errors.
+
+The CLI modules (:mod:`twolink_ctl.simulate`, :mod:`twolink_ctl.analyze`)
+stay thin: they parse with the helpers here, call the library, print and
+write files.  Exit status everywhere: 0 success, 1 a run that failed or
+diverged, 2 a usage or input error, 130 interrupted (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import tempfile
+from pathlib import Path
+
+from .controllers import LAWS, get_law
+from .errors import ParameterError, SimulationError
+from .files import atomic_writer
+from .scenario import SEED_SOLVER, SOLVER_METHODS, Scenario
+
+__all__ = [
+    "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED",
+    "add_law_argument", "add_scenario_arguments", "scenario_from_args",
+    "laws_from_args", "prepare_output_dir", "write_run_record", "run",
+    "stability_warnings", "UsageError",
+]
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class UsageError(Exception):
+    """A problem with the command line that argparse cannot see itself."""
+
+
+def _number(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return value
+
+
+def _whole(text):
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+
+
+def add_law_argument(parser):
+    """``--law``: a law name, its number 1-4, or ``all`` (the default)."""
+    choices = ", ".join(f"{law.name} ({law.number})" for law in LAWS.values())
+    parser.add_argument(
+        "--law", default="all", metavar="LAW",
+        help=f"control law: {choices}, or 'all' (default: all)")
+
+
+def add_scenario_arguments(parser):
+    """The options that build or change a :class:`~twolink_ctl.Scenario`."""
+    group = parser.add_argument_group("scenario (defaults: Lewis Example 3.4-1)")
+    group.add_argument("--model", metavar="FILE",
+                       help="scenario model file (.toml, or a run.json written "
+                            "by an earlier run); default: the built-in Lewis "
+                            "Example 3.4-1")
+    group.add_argument("--kp", type=_number, metavar="KP",
+                       help="proportional gain Kp [1/s^2], > 0 (default 100)")
+    group.add_argument("--kv", type=_number, metavar="KV",
+                       help="derivative gain Kv [1/s], > 0 (default 20)")
+    group.add_argument("--ki", type=_number, metavar="KI",
+                       help="integral gain Ki [1/s^3], >= 0, law pid only; "
+                            "stable iff Ki < Kp*Kv (default 500)")
+    group.add_argument("--tf", type=_number, metavar="SECONDS",
+                       help="final time [s], > 0 (default 10)")
+    group.add_argument("--samples", type=_whole, metavar="N",
+                       help="output samples on linspace(0, tf, N), >= 2 (default 1000)")
+    group.add_argument("--x0", type=_number, nargs=4,
+                       metavar=("Q1", "Q2", "DQ1", "DQ2"),
+                       help="initial state [rad, rad, rad/s, rad/s] "
+                            "(default 0.1 0 0 0)")
+    solver = parser.add_argument_group("solver (default: DOP853, rtol = atol = 1e-10)")
+    solver.add_argument("--method", metavar="METHOD",
+                        help=f"solve_ivp method: {', '.join(SOLVER_METHODS)}")
+    solver.add_argument("--rtol", type=_number, metavar="RTOL",
+                        help="relative tolerance, > 0")
+    solver.add_argument("--atol", type=_number, metavar="ATOL",
+                        help="absolute tolerance, > 0")
+    solver.add_argument("--seed-solver", action="store_true",
+                        help="the seed's MATLAB ode23 settings: RK23, rtol 1e-3, "
+                             "atol 1e-6 (fast, but its error exceeds law ct's "
+                             "real tracking error)")
+
+
+def scenario_from_args(args):
+    """The scenario the options describe: the model file, then overrides.
+
+    Raises
+    ------
+    ParameterError
+        For a bad model file or a non-physical override.
+    UsageError
+        For ``--seed-solver`` together with ``--method/--rtol/--atol``.
+    """
+    scenario = Scenario() if args.model is None else Scenario.from_file(args.model)
+    overrides = {name: getattr(args, name)
+                 for name in ("kp", "kv", "ki", "tf", "samples", "method", "rtol", "atol")
+                 if getattr(args, name, None) is not None}
+    if getattr(args, "x0", None) is not None:
+        overrides["x0"] = tuple(args.x0)
+    if getattr(args, "seed_solver", False):
+        clash = sorted({"method", "rtol", "atol"} & overrides.keys())
+        if clash:
+            raise UsageError("--seed-solver sets method, rtol and atol; do not "
+                             f"also give --{', --'.join(clash)}")
+        overrides.update(SEED_SOLVER)
+    return scenario.replace(**overrides) if overrides else scenario
+
+
+def laws_from_args(args):
+    """The laws ``--law`` names, in their numbered order."""
+    if str(args.law).strip().lower() == "all":
+        return list(LAWS.values())
+    return [get_law(args.law)]
+
+
+def prepare_output_dir(path):
+    """Create `path` (and parents) if needed and check that it is writable.
+
+    Existing contents are kept.  Raises :class:`UsageError` if `path` is a
+    file, or cannot be created or written.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"output folder {str(path)!r} is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as err:
+        raise UsageError(f"cannot write to output folder {str(path)!r}: "
+                         f"{err.strerror or err}") from None
+    return path
+
+
+def stability_warnings(law, scenario):
+    """Warnings, in words, for gains that break the linear stability condition."""
+    law = get_law(law)
+    notes = []
+    if scenario.kp <= 0 or scenario.kv <= 0:
+        notes.append(f"law {law.name}: Kp = {scenario.kp:g} and Kv = {scenario.kv:g} "
+                     "must both be positive for the error dynamics to be stable")
+    if law.integral_action and scenario.ki >= scenario.kp * scenario.kv:
+        notes.append(
+            f"law {law.name}: Ki = {scenario.ki:g} >= Kp*Kv = "
+            f"{scenario.kp * scenario.kv:g} violates the stability condition "
+            "Ki < Kp*Kv (Routh-Hurwitz on s^3 + Kv s^2 + Kp s + Ki); "
+            "expect the arm to diverge")
+    return notes
+
+
+def versions():
+    """Versions of this package, its dependencies and Python."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    found = {}
+    for name in ("twolink_ctl", "control", "numpy", "scipy", "matplotlib"):
+        try:
+            found[name] = version(name)
+        except PackageNotFoundError:
+            found[name] = None
+    found["python"] = platform.python_version()
+    return found
+
+
+def write_run_record(out_dir, scenario, laws, argv=None, extra=None):
+    """Write ``run.json``: scenario, laws, versions and command line.
+
+    ``--model run.json`` reruns it.  Returns the path written.
+    """
+    argv = sys.argv if argv is None else argv
+    record = {
+        "scenario": scenario.to_dict(),
+        "laws": [get_law(law).name for law in laws],
+        "versions": versions(),
+        "command": [os.path.basename(sys.argv[0] or "python")] + list(argv[1:])
+        if argv is sys.argv else list(argv),
+    }
+    if extra:
+        record.update(extra)
+    path = Path(out_dir) / "run.json"
+    with atomic_writer(path) as stream:
+        json.dump(record, stream, indent=2)
+        stream.write("\n")
+    return path
+
+
+def run(parser, body, argv=None):
+    """Parse `argv` with `parser`, call ``body(args)``, and map errors to exits.
+
+    `body` returns an exit status.  A :class:`~twolink_ctl.ParameterError`
+    or :class:`UsageError` becomes ``prog: error: message`` and exit 2, a
+    :class:`~twolink_ctl.SimulationError` a message and exit 1, Ctrl-C a
+    one-line note and exit 130.  No traceback reaches the user.
+    """
+    args = parser.parse_args(argv)
+    try:
+        return body(args)
+    except (ParameterError, UsageError) as err:
+        parser.print_usage(sys.stderr)
+        print(f"{parser.prog}: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except SimulationError as err:
+        print(f"{parser.prog}: error: {err}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print(f"{parser.prog}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
