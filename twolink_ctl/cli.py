@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import platform
 import sys
 import tempfile
@@ -177,18 +176,17 @@ def versions():
     return found
 
 
-def write_run_record(out_dir, scenario, laws, argv=None, extra=None):
+def write_run_record(out_dir, scenario, laws, command, extra=None):
     """Write ``run.json``: scenario, laws, versions and command line.
 
-    ``--model run.json`` reruns it.  Returns the path written.
+    `command` is the command line as a list of words (e.g. ``[parser.prog]
+    + argv``).  ``--model run.json`` reruns the scenario.  Returns the path.
     """
-    argv = sys.argv if argv is None else argv
     record = {
         "scenario": scenario.to_dict(),
         "laws": [get_law(law).name for law in laws],
         "versions": versions(),
-        "command": [os.path.basename(sys.argv[0] or "python")] + list(argv[1:])
-        if argv is sys.argv else list(argv),
+        "command": list(command),
     }
     if extra:
         record.update(extra)
