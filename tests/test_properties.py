@@ -28,7 +28,8 @@ def test_mass_matrix_symmetric_positive_definite(arm, q):
     assert eig.min() > 0
     det = np.linalg.det(m)
     expected = arm.m2 * arm.a1**2 * arm.a2**2 * (arm.m1 + arm.m2 * np.sin(q[1])**2)
-    np.testing.assert_allclose(det, expected, rtol=1e-9)
+    # det is a difference of two products of up to m11 m22: compare on that scale.
+    np.testing.assert_allclose(det, expected, rtol=0, atol=1e-13 * m[0, 0] * m[1, 1])
 
 
 @SETTINGS
