@@ -20,6 +20,7 @@ from .dynamics import (ArmParams, coriolis_matrix, coriolis_vector,
                        tool_position, total_energy)
 from .arm import arm_system
 from .errors import ParameterError, SimulationError
+from .graph import diagram_dot
 from .integrator import integrator_system
 from .scenario import SEED_SOLVER, Scenario
 from .simulation import SimulationResult, simulate
@@ -31,7 +32,7 @@ __all__ = [
     "ArmParams", "Gains", "LAWS", "Law", "ParameterError", "SEED_SOLVER",
     "Scenario", "SimulationError", "SimulationResult", "SinusoidTrajectory",
     "arm_system", "blocks", "closed_loop", "commanded_torque",
-    "controller_system", "coriolis_matrix", "coriolis_vector",
+    "controller_system", "coriolis_matrix", "coriolis_vector", "diagram_dot",
     "elbow_position", "forward_dynamics", "get_law", "gravity_torque",
     "integrator_system", "inverse_dynamics", "kinetic_energy", "mass_matrix",
     "nonlinear_torque", "potential_energy", "simulate", "tool_jacobian",
