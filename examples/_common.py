@@ -1,0 +1,86 @@
+"""What every lesson script shares: its command line and where figures go.
+
+Not a lesson itself (the test suite runs every ``examples/*.py`` whose name
+does not start with ``_``).  Each lesson calls :func:`arguments` first, so
+that matplotlib is headless unless ``--show`` is given, then writes figures
+with :func:`save`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+
+def arguments(doc, name, tf=10.0, extra=None):
+    """Parse ``--out DIR --tf SECONDS --format EXT --show`` for one lesson.
+
+    Parameters
+    ----------
+    doc : str
+        The lesson's docstring; its first line is the ``--help`` text.
+    name : str
+        The lesson's name; figures go to ``results/examples/NAME`` by default.
+    tf : float
+        Default final time [s] (the lesson's own; a test may shorten it).
+    extra : callable, optional
+        ``extra(parser)`` adds the lesson's own options.
+    """
+    parser = argparse.ArgumentParser(description=doc.strip().splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("results", "examples", name),
+                        metavar="DIR", help="folder for the figures "
+                        f"(default: results/examples/{name})")
+    parser.add_argument("--tf", type=float, default=tf, metavar="SECONDS",
+                        help=f"final time of the simulations [s] (default {tf:g})")
+    parser.add_argument("--format", default="png", choices=("png", "svg", "pdf"),
+                        help="figure file format (default png)")
+    parser.add_argument("--show", action="store_true",
+                        help="also open the figures in windows")
+    if extra is not None:
+        extra(parser)
+    args = parser.parse_args()
+    if args.tf <= 0:
+        parser.error(f"--tf must be > 0, got {args.tf:g}")
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {args.out} exists and is not a folder")
+    if not args.show:
+        matplotlib.use("Agg")      # headless: no window, no display needed
+    args.out.mkdir(parents=True, exist_ok=True)
+    args.written = []
+    return args
+
+
+def save(fig, args, stem):
+    """Write `fig` as ``DIR/STEM.FORMAT``; close it unless windows are wanted."""
+    from twolink_ctl.plots import save_figure
+    import matplotlib.pyplot as plt
+
+    path = save_figure(fig, args.out / f"{stem}.{args.format}")
+    args.written.append(path.name)
+    if not args.show:
+        plt.close(fig)
+    return path
+
+
+def save_run_figures(result, args, names=None):
+    """The seed's seven figures of one run (and its summary page)."""
+    from twolink_ctl import plots
+
+    for suffix, make in plots.FIGURES.items():
+        if names is None or suffix in names:
+            save(make(result), args, f"{result.law.name}_{suffix}")
+
+
+def finish(args):
+    """List what was written, and open the windows if ``--show``."""
+    print(f"\nfigures in {args.out}/: {', '.join(args.written)}")
+    if args.show:
+        import matplotlib.pyplot as plt
+        plt.show()
+
+
+def pair(values, unit, fmt=".3e"):
+    """``"1.234e-04, 5.678e-04 unit"``: one number per joint, joint 1 first."""
+    return (", ".join(format(float(v), fmt) for v in values) + f" {unit}").rstrip()
