@@ -67,7 +67,7 @@ arm up.
 
 from __future__ import annotations
 
-import contextlib
+import functools
 import math
 import time as _time
 import warnings
@@ -246,9 +246,22 @@ def linearize_closed_loop(law, scenario=None, point=None, step=FINITE_DIFFERENCE
     """
     scenario = Scenario() if scenario is None else scenario
     point = rest_point() if point is None else point
-    system = closed_loop(law, scenario, reference="input")
+    system = _closed_loop_with_reference_input(get_law(law), scenario)
     x0, u0 = _operating_vectors(system, point, "arm_")
     return _central_linearization(system, x0, u0, step)
+
+
+# Building a diagram costs more than linearising it; the frozen-time loops
+# linearise one diagram at many points.  Laws and scenarios are frozen
+# (hashable) dataclasses, and the cached systems are never modified.
+@functools.lru_cache(maxsize=16)
+def _closed_loop_with_reference_input(law, scenario):
+    return closed_loop(law, scenario, reference="input")
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_open_loop_at_torque(law, scenario):
+    return open_loop_at_torque(law, scenario)
 
 
 def open_loop_at_torque(law, scenario=None):
@@ -316,7 +329,7 @@ def linearize_loop_at_torque(law, scenario=None, point=None, step=FINITE_DIFFERE
     """
     scenario = Scenario() if scenario is None else scenario
     point = rest_point() if point is None else point
-    system = open_loop_at_torque(law, scenario)
+    system = _cached_open_loop_at_torque(get_law(law), scenario)
     x0, u0 = _operating_vectors(system, point, "arm_")
     inputs = list(system.input_labels)
     torque = [inputs.index(name) for name in indexed("tau")]
@@ -629,76 +642,92 @@ def _joint_margins(siso):
     return JointMargins(float(gm), float(pm), float(wgc), float(wpc))
 
 
-def _structured_singular_value(matrix):
-    """mu of a 2x2 complex matrix for two independent complex scalars.
+def _structured_singular_value(matrices):
+    """mu of 2x2 complex matrices for two independent complex scalars.
 
-    The D-scaled upper bound ``min_d sigma_max(D M D^-1)``,
-    ``D = diag(d, 1)``, which for two complex scalar blocks equals mu.
+    mu equals the D-scaled bound ``min_d sigma_max(D M D^-1)``,
+    ``D = diag(d, 1)``, for two complex scalar blocks.  Scaling leaves
+    ``det M`` unchanged and minimises the Frobenius norm at
+    ``d^2 = |m21| / |m12|``, to ``F = |m11|^2 + |m22|^2 + 2 |m12| |m21|``;
+    the largest singular value of a 2x2 matrix with Frobenius norm^2 ``F``
+    and determinant ``det`` is ``sqrt((F + sqrt(F^2 - 4 |det|^2)) / 2)``.
+
+    Parameters
+    ----------
+    matrices : ndarray, shape (N, 2, 2)
     """
-    def scaled(log_d):
-        d = math.exp(log_d)
-        return np.linalg.norm(matrix * np.array([[1, d], [1 / d, 1]]), 2)
+    m = np.asarray(matrices, dtype=complex)
+    a, b, c, d = m[:, 0, 0], m[:, 0, 1], m[:, 1, 0], m[:, 1, 1]
+    frobenius = abs(a)**2 + abs(d)**2 + 2 * abs(b) * abs(c)
+    # F^2 - 4 |det|^2, expanded so that no two large terms cancel when the
+    # matrix is (nearly) diagonal with |m11| = |m22|, as at rest.
+    discriminant = (abs(a)**2 - abs(d)**2)**2 \
+        + 4 * abs(b) * abs(c) * (abs(a)**2 + abs(d)**2) \
+        + 8 * np.real(a * d * np.conj(b * c))
+    return np.sqrt((frobenius + np.sqrt(np.maximum(discriminant, 0.0))) / 2)
 
-    result = optimize.minimize_scalar(scaled, bounds=(-30, 30), method="bounded",
-                                      options={"xatol": 1e-10})
-    return min(float(result.fun), scaled(0.0))
+
+def _disk_margin_at(loop, omega):
+    """Balanced disk margin ``alpha(w)`` of `loop` at each frequency in `omega`."""
+    try:
+        return ct.disk_margins(loop, omega, skew=0.0, returnall=True)[0]
+    except ct.ControlMIMONotImplemented:
+        pass        # MIMO without slycot: the same formula, mu in closed form
+    response = np.moveaxis(loop(1j * omega, squeeze=False), -1, 0)
+    eye = np.eye(loop.noutputs)
+    balanced = np.linalg.inv(eye + response) - eye / 2
+    return 1.0 / _structured_singular_value(balanced)
+
+
+def _frequency_grid(loop, points=800):
+    """Frequencies [rad/s] three decades either side of the closed-loop poles.
+
+    The sensitivity ``(I + L)^-1`` peaks near the closed-loop poles; the
+    open-loop poles (integrators at 0) would not say where to look.
+    """
+    closed = ct.feedback(loop, ct.ss([], [], [], np.eye(loop.ninputs)), sign=-1)
+    size = np.abs(np.linalg.eigvals(closed.A)) if closed.nstates else np.ones(1)
+    size = size[size > 1e-9 * max(size.max(), 1.0)]
+    low, high = (size.min(), size.max()) if size.size else (1.0, 1.0)
+    return np.logspace(math.log10(low) - 3, math.log10(high) + 3, points)
 
 
 def disk_margin(loop, omega=None):
     """The balanced (skew 0) disk margin of the square loop `loop`.
 
-    Uses :func:`control.disk_margins` where it can (SISO, or MIMO with
-    slycot installed); without slycot the MIMO value is the same formula,
-    ``alpha = 1 / max_w mu(S(jw) - I/2)``, with mu from the D-scaled bound,
-    exact for two independent complex scalar perturbations.  The frequency
-    of the worst case is refined after a logarithmic grid.
+    ``alpha = 1 / max_w mu(S(jw) - I/2)`` with ``S = (I + L)^-1``.  Uses
+    :func:`control.disk_margins` where it can (SISO, or MIMO with slycot
+    installed); without slycot the MIMO value is the same formula with mu
+    in closed form (:func:`_structured_singular_value`, exact for two
+    independent complex scalar perturbations).  The worst frequency found on
+    the grid is then refined.
 
     Parameters
     ----------
     loop : control.StateSpace
-        Loop transfer function ``L`` (negative-feedback convention).
+        Loop transfer function ``L`` (negative-feedback convention), 1x1 or 2x2.
     omega : array_like, optional
-        Frequency grid [rad/s]; by default 600 points over seven decades
-        around the loop's poles.
+        Frequency grid [rad/s]; by default 800 points from three decades below to three above
+        around the closed-loop poles.
 
     Returns
     -------
     float
     """
     if omega is None:
-        poles = np.abs(np.linalg.eigvals(loop.A)) if loop.nstates else np.ones(1)
-        poles = poles[poles > 1e-9 * max(poles.max(), 1.0)]
-        centre = float(np.exp(np.mean(np.log(poles)))) if poles.size else 1.0
-        omega = np.logspace(math.log10(centre) - 4, math.log10(centre) + 3, 600)
+        omega = _frequency_grid(loop)
     omega = np.asarray(omega, dtype=float)
-
-    def alpha(w):
-        w = np.atleast_1d(np.asarray(w, dtype=float))
-        try:
-            return ct.disk_margins(loop, w, skew=0.0, returnall=True)[0]
-        except ct.ControlMIMONotImplemented:
-            pass
-        eye = np.eye(loop.noutputs)
-        response = loop(1j * w) if loop.issiso() else \
-            np.moveaxis(np.atleast_3d(loop(1j * w)), -1, 0)
-        out = []
-        for L in np.atleast_3d(response) if not loop.issiso() else \
-                response.reshape(-1, 1, 1):
-            balanced = np.linalg.inv(eye + L) - eye / 2
-            out.append(1.0 / _structured_singular_value(balanced))
-        return np.array(out)
-
     with np.errstate(all="ignore"):
-        values = alpha(omega)
+        values = _disk_margin_at(loop, omega)
         k = int(np.argmin(values))
         lo, hi = omega[max(k - 1, 0)], omega[min(k + 1, len(omega) - 1)]
-        if hi > lo:
-            refined = optimize.minimize_scalar(
-                lambda lw: float(alpha(math.exp(lw))[0]),
-                bounds=(math.log(lo), math.log(hi)), method="bounded",
-                options={"xatol": 1e-10})
-            return float(min(values[k], refined.fun))
-        return float(values[k])
+        if not hi > lo:
+            return float(values[k])
+        refined = optimize.minimize_scalar(
+            lambda lw: float(_disk_margin_at(loop, np.array([math.exp(lw)]))[0]),
+            bounds=(math.log(lo), math.log(hi)), method="bounded",
+            options={"xatol": 1e-10})
+        return float(min(values[k], refined.fun))
 
 
 def loop_margins(law, scenario=None, at=REST_CONFIGURATION, t=None):
