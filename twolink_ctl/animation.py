@@ -11,13 +11,15 @@ a few seconds to render.
 
 Examples
 --------
+>>> import tempfile, pathlib
 >>> import twolink_ctl as tc
->>> from twolink_ctl.animation import arm_animation, frame_indices
+>>> from twolink_ctl.animation import frame_indices, save_arm_gif
 >>> result = tc.simulate("ct", tf=1.0, samples=101)
 >>> frame_indices(result.t, fps=10).tolist()
 [0, 10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
->>> anim = arm_animation(result)          # a matplotlib FuncAnimation
->>> import matplotlib.pyplot as plt; plt.close(anim._fig)
+>>> with tempfile.TemporaryDirectory() as folder:
+...     save_arm_gif(result, pathlib.Path(folder) / "ct_arm.gif")
+11
 """
 
 from __future__ import annotations
