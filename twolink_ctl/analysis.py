@@ -583,6 +583,11 @@ class LoopMargins:
     disk_margin: float
     loop: ct.StateSpace = field(repr=False)
 
+    def joint_loops(self):
+        """Each joint's loop-at-a-time transfer function, round-off removed."""
+        return [_clean_transfer_function(joint_loop(self.loop, j), name=f"joint {j + 1}")
+                for j in range(JOINTS)]
+
     def disk_gain_range(self):
         """Gain factors ``(low, high)`` guaranteed by the disk margin."""
         a = self.disk_margin
@@ -616,7 +621,7 @@ def _clean_polynomial(coefficients, scale, tolerance=1e-9):
     return c[nonzero[0]:] if nonzero.size else np.zeros(1)
 
 
-def _clean_transfer_function(system):
+def _clean_transfer_function(system, name=None):
     """The SISO `system` as a transfer function with round-off removed.
 
     The conversion and the linearisation leave tiny coefficients where the
@@ -630,7 +635,8 @@ def _clean_transfer_function(system):
     tf = ct.tf(system)
     num = _clean_polynomial(tf.num_array[0, 0], scale)
     den = _clean_polynomial(tf.den_array[0, 0], scale)
-    return ct.tf(num, den).minreal()
+    clean = ct.tf(num, den).minreal()
+    return clean if name is None else ct.tf(clean, name=name)
 
 
 def _joint_margins(siso):
@@ -909,7 +915,7 @@ def ki_sweep(scenario=None, ki_values=None, at=REST_CONFIGURATION):
     ----------
     scenario : Scenario, optional
     ki_values : array_like, optional
-        By default 61 values from 0 to twice the larger of ``Kp Kv`` and
+        By default 101 values from 0 to twice the larger of ``Kp Kv`` and
         the scenario's Ki.
     at : tuple of 2 floats
 
@@ -920,7 +926,7 @@ def ki_sweep(scenario=None, ki_values=None, at=REST_CONFIGURATION):
     scenario = Scenario() if scenario is None else scenario
     if ki_values is None:
         top = 2 * max(scenario.kp * scenario.kv, scenario.ki)
-        ki_values = np.linspace(0.0, top, 61)
+        ki_values = np.linspace(0.0, top, 101)
     ki_values = np.array([nonnegative_number("ki", float(k)) for k in ki_values])
     worst = np.array([_worst_real_part(scenario, k, at) for k in ki_values])
     return KiSweep(ki_values, worst, scenario.kp, scenario.kv)
@@ -1067,8 +1073,8 @@ class LawAnalysis:
 
     @property
     def verdict(self):
-        """One line: the law, stable or not, and why."""
-        return _verdict(self)
+        """One line: the law, stable or not, the worst pole, the Ki condition."""
+        return _verdict(self)[0]
 
     def to_json_dict(self):
         """The machine-readable report; no bare Infinity or NaN anywhere."""
@@ -1146,10 +1152,377 @@ def _replace_wall_time(result, seconds):
 
 
 def _verdict(analysis):
-    law = analysis.law.name
-    return f"law {law}: {analysis.trajectory.verdict}"
+    """``(headline, details)``: one short line, and the evidence in a sentence."""
+    law, rest, along = analysis.law.name, analysis.rest, analysis.trajectory
+    condition = ""
+    if analysis.law.integral_action:
+        limit = analysis.ki_limit_routh_hurwitz
+        sign = "<" if analysis.scenario.ki < limit else ">="
+        condition = f"; Ki = {analysis.scenario.ki:g} {sign} Kp Kv = {limit:g}"
+    if analysis.stable:
+        headline = (f"law {law}: stable (worst real part {along.max_real_part:.4g} 1/s, "
+                    f"smallest damping ratio {along.min_damping:.3g}{condition})")
+        details = (f"The linearisation at rest and all {along.times.size} frozen-time "
+                   "linearisations along the reference have every pole in the open "
+                   "left half-plane.")
+        return headline, details
+    word = "UNSTABLE" if "unstable" in (rest.verdict, along.verdict) else "MARGINALLY STABLE"
+    where = []
+    rest_bad = rest.offending_poles()
+    if rest_bad:
+        where.append(f"at rest, poles {_poles_text(rest_bad[0][1])}")
+    along_bad = along.offending_poles()
+    if along_bad:
+        k = along.worst_index
+        poles = along.poles[k]
+        where.append(f"along the reference at {len(along_bad)} of {along.times.size} "
+                     f"times (worst t = {along.points[k].t:.3g} s: poles "
+                     f"{_poles_text(poles[poles.real >= -along.axis_tolerance])})")
+    headline = f"law {law}: {word} ({'; '.join(where)}{condition})"
+    details = ("A pole with a real part >= 0 (within the linearisation's accuracy) "
+               "is listed above; an unstable gain set is a result of the analysis, "
+               "not an error.")
+    return headline, details
 
 
-def markdown_report(analysis):
-    """The Markdown text of :meth:`LawAnalysis.to_markdown`."""
-    return f"# Linearised analysis: law {analysis.law.name}\n\n**Verdict:** {analysis.verdict}\n"
+# -- the Markdown report --------------------------------------------------------
+
+def _number(value, digits=4):
+    """A figure for a table: 4 significant digits, "inf", or "none" for NaN."""
+    value = float(value)
+    if math.isnan(value):
+        return "none"
+    if math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return f"{value:.{digits}g}"
+
+
+# Poles are shown to the accuracy a double pole has after linearisation
+# (about 1e-5 relative): closer than this, two poles are one repeated pole.
+_DISPLAY_TOLERANCE = 1e-4
+
+
+def _pole_groups(poles):
+    """Distinct poles as ``[(pole with Im >= 0, multiplicity), ...]``.
+
+    Poles closer than :data:`_DISPLAY_TOLERANCE` (relative) count as one
+    repeated pole, and a conjugate pair as one entry; the multiplicity of a
+    pair is the number of pairs.  A real double pole split by round-off into
+    ``-10 ± 2e-5j`` is shown as ``-10`` twice.
+    """
+    poles = np.asarray(poles, dtype=complex)
+    if not poles.size:
+        return []
+    tol = _DISPLAY_TOLERANCE * max(1.0, float(np.abs(poles).max()))
+    groups = []                      # [representative (Im >= 0), count of poles]
+    for p in sorted(poles, key=lambda z: (z.real, abs(z.imag))):
+        folded = complex(p.real, abs(p.imag))
+        for group in groups:
+            if abs(group[0] - folded) < tol:
+                group[1] += 1
+                break
+        else:
+            groups.append([folded, 1])
+    out = []
+    for p, count in groups:
+        if p.imag < tol:
+            out.append((complex(p.real, 0.0), count))
+        else:
+            out.append((p, count // 2 or 1))
+    return out
+
+
+def _pole_text(p, digits=4):
+    if p.imag == 0:
+        return f"{p.real:.{digits}g}"
+    return f"{p.real:.{digits}g} ± {abs(p.imag):.{digits}g}j"
+
+
+def _poles_text(poles, digits=4):
+    parts = []
+    for p, count in _pole_groups(poles):
+        parts.append(_pole_text(p, digits) + (f" (×{count})" if count > 1 else ""))
+    return ", ".join(parts)
+
+
+def _textbook_polynomial(analysis):
+    """The textbook characteristic polynomial per joint, as coefficients and text."""
+    s = analysis.scenario
+    if analysis.law.integral_action:
+        return [1.0, s.kv, s.kp, s.ki], f"s^3 + {s.kv:g} s^2 + {s.kp:g} s + {s.ki:g}"
+    return [1.0, s.kv, s.kp], f"s^2 + {s.kv:g} s + {s.kp:g}"
+
+
+def _table(header, rows):
+    lines = ["| " + " | ".join(header) + " |",
+             "|" + "|".join("---" if i == 0 else "---:" for i in range(len(header))) + "|"]
+    lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _rest_section(analysis):
+    rest = analysis.rest
+    poles = rest.poles[0]
+    coefficients, polynomial = _textbook_polynomial(analysis)
+    textbook = np.tile(np.roots(coefficients), JOINTS)
+    rows = []
+    for p, count in _pole_groups(poles):
+        zeta = damping_ratios([p])[0]
+        shown = f"{count} pair" + ("s" if count > 1 else "") if p.imag else str(count)
+        rows.append([_pole_text(p, 6), shown,
+                     f"{zeta:.4g}", f"{abs(p):.4g}"])
+    exact_model = analysis.scenario.model is None or analysis.scenario.model == analysis.scenario.arm
+    measured = np.poly(poles).real
+    expected = np.poly(textbook).real
+    agreement = float(np.max(np.abs(measured - expected) / np.maximum(np.abs(expected), 1e-300)))
+    text = [
+        f"## Closed-loop poles at rest",
+        "",
+        f"Linearised at {rest.points[0].label}, zero velocity, constant reference: "
+        f"**{rest.verdict}**.",
+        "",
+        _table(["pole [1/s]", "multiplicity", "damping ratio", "natural frequency [rad/s]"], rows),
+        "",
+        f"Textbook (exact model knowledge): each joint's error has the characteristic "
+        f"polynomial `{polynomial}`, roots {_poles_text(np.roots(coefficients), 6)}.",
+    ]
+    if exact_model:
+        text.append(
+            f"The linearised diagram's characteristic polynomial matches "
+            f"`({polynomial})^2` to {agreement:.1e} relative in its coefficients.")
+        if len({round(z.real, 2) for z in np.roots(coefficients)}) < len(coefficients) - 1:
+            text.append(
+                "(A repeated root is numerically sensitive: a perturbation d of the "
+                "matrix moves a double pole by about sqrt(d), so the poles above "
+                "agree with the textbook only to about 1e-5, although the polynomial "
+                "agrees to 1e-11.)")
+    else:
+        text.append("The controller's model differs from the arm here, so the "
+                    f"textbook polynomial is not exact (coefficients differ by "
+                    f"{agreement:.2g} relative).")
+    return "\n".join(text)
+
+
+def _trajectory_section(analysis, rows_wanted=10):
+    along = analysis.trajectory
+    times = along.times
+    worst = along.worst_index
+    step = max(1, len(times) // rows_wanted)
+    picks = sorted(set(range(0, len(times), step)) | {worst})
+    rows = []
+    for k in picks:
+        point = along.points[k]
+        mark = " (worst)" if k == worst else ""
+        rows.append([f"{point.t:.3f}{mark}",
+                     f"{point.q[0]:.4f}, {point.q[1]:.4f}",
+                     f"{along.max_real_parts[k]:.5g}",
+                     f"{along.min_dampings[k]:.4g}",
+                     _poles_text(along.poles[k])])
+    period = analysis.scenario.trajectory.cycle_time
+    feedforward = "" if analysis.law.acceleration_feedforward else (
+        " This law has no acceleration feed-forward, so the arm does not "
+        "follow the reference exactly: the linearisation is taken at the desired "
+        "state, which the real motion only approaches.")
+    return "\n".join([
+        f"## Frozen-time poles along the reference",
+        "",
+        f"{len(times)} times over one cycle of the reference (0 <= t < {period:g} s), "
+        "linearised at the desired state q = q_d(t), dq = dq_d(t), eps = 0, with the "
+        f"reference as an input held at its value at t.{feedforward}",
+        "",
+        _table(["", "value"], [
+            ["worst (largest) real part [1/s]", f"{along.max_real_part:.6g} at t = "
+                                                f"{along.points[worst].t:.3f} s"],
+            ["smallest damping ratio", f"{along.min_damping:.4g} at t = "
+                                       f"{along.points[int(np.argmin(along.min_dampings))].t:.3f} s"],
+            ["all poles in the left half-plane", "yes" if along.stable else "**no**"],
+        ]),
+        "",
+        f"Every {step}th time (the full list is in the JSON file):",
+        "",
+        _table(["t [s]", "q_d [rad]", "worst real part [1/s]", "smallest damping",
+                "poles [1/s]"], rows),
+    ])
+
+
+def _margin_rows(margins):
+    rows = []
+    for j, m in enumerate(margins.joints):
+        gm = m.gain_margin
+        kind = "" if not np.isfinite(gm) else (" (lower)" if gm < 1 else " (upper)")
+        rows.append([f"joint {j + 1}", _number(gm) + kind,
+                     _number(m.gain_margin_db, 4) if np.isfinite(gm) else "inf",
+                     _number(m.phase_margin_deg), _number(m.gain_crossover_rad_s),
+                     _number(m.phase_crossover_rad_s)])
+    return rows
+
+
+_MARGIN_HEADER = ["loop", "gain margin", "gain margin [dB]", "phase margin [deg]",
+                  "gain crossover [rad/s]", "phase crossover [rad/s]"]
+
+
+def _disk_text(margins):
+    low, high = margins.disk_gain_range()
+    return (f"MIMO disk margin (balanced, both joints perturbed at once): "
+            f"alpha = {margins.disk_margin:.4g}. The loop stays stable for any "
+            f"simultaneous gain factors in [{low:.3g}, {_number(high, 3)}] or phase "
+            f"changes up to ±{margins.disk_phase_margin_deg():.3g} deg in both joints.")
+
+
+def _margins_section(analysis):
+    m, s = analysis.margins, analysis.scenario
+    text = [
+        "## Loop margins at the plant input (rest point)",
+        "",
+        f"The loop is broken at the joint torques and linearised at "
+        f"{m.point.label} (arm horizontal: gravity's stiffness dG/dq is zero). "
+        "L = -d tau_cmd / d tau (python-control's negative-feedback convention); "
+        "each joint's margins are taken with the other joint's loop closed "
+        "(`control.stability_margins`).",
+        "",
+        _table(_MARGIN_HEADER, _margin_rows(m)),
+        "",
+        _disk_text(m),
+        "",
+    ]
+    wc2 = (s.kv**2 + math.sqrt(s.kv**4 + 4 * s.kp**2)) / 2
+    if analysis.law.integral_action:
+        text.append(
+            f"Here each joint's loop is (Kv s^2 + Kp s + Ki) / s^3. Its phase crosses "
+            f"-180 deg at w = sqrt(Ki/Kv) = {math.sqrt(s.ki / s.kv):.4g} rad/s, where "
+            f"|L| = Kp Kv / Ki: the gain margin Ki / (Kp Kv) = "
+            f"{s.ki / (s.kp * s.kv):.4g} is a *lower* gain margin. The loop is "
+            "conditionally stable: the gain can be raised without limit, but scaling "
+            "it by k < Ki/(Kp Kv) makes it unstable, since s^3 + k Kv s^2 + k Kp s + "
+            "k Ki is stable iff k Kp Kv > Ki. That is the condition Ki < Kp Kv read "
+            "as a margin (python-control reports the crossing nearest to gain 1, "
+            "which here is this lower margin).")
+    else:
+        text.append(
+            f"Here each joint's loop is (Kv s + Kp) / s^2: its phase, "
+            f"atan(Kv w / Kp) - 180 deg, never reaches -180 deg at a finite "
+            f"frequency, so the gain margin is infinite. |L(jw)| = 1 at "
+            f"w^2 = (Kv^2 + sqrt(Kv^4 + 4 Kp^2)) / 2, w = {math.sqrt(wc2):.4g} rad/s, "
+            f"phase margin atan(Kv w / Kp) = "
+            f"{math.degrees(math.atan(s.kv * math.sqrt(wc2) / s.kp)):.4g} deg.")
+    for extra in analysis.margins_at:
+        text += ["", f"At {extra.point.label}:", "",
+                 _table(_MARGIN_HEADER, _margin_rows(extra)), "", _disk_text(extra)]
+    return "\n".join(text)
+
+
+def _along_margins_section(analysis):
+    along = analysis.margins_along_trajectory
+    names = {"gain_margin": "gain margin", "phase_margin_deg": "phase margin [deg]",
+             "gain_crossover_rad_s": "gain crossover [rad/s]",
+             "phase_crossover_rad_s": "phase crossover [rad/s]"}
+    rows = []
+    for j in range(JOINTS):
+        for figure in FIGURES:
+            low, high = along.range(j, figure)
+            rows.append([f"joint {j + 1}", names[figure], _number(low), _number(high)])
+    low, high = along._range(along.disk_margins())
+    rows.append(["both", "disk margin alpha", _number(low), _number(high)])
+    return "\n".join([
+        "## Loop margins along the reference",
+        "",
+        f"The same, at the {len(along.margins)} frozen times (desired state, "
+        "torque at the controller's value there):",
+        "",
+        _table(["loop", "figure", "min", "max"], rows),
+        "",
+        "Why they move although the closed-loop poles of exact computed torque do "
+        "not: in closed loop the controller cancels gravity, so the error dynamics "
+        "are the same at every configuration. A loop broken at the torque sees the "
+        "arm *without* that cancellation: linearised at q it contains gravity's "
+        "stiffness dG/dq, which is zero only with the arm horizontal. Away from "
+        "q = (0, 0) the open-loop arm M s^2 + dG/dq has a real unstable pole (it "
+        "falls), and the loop gains a lower gain margin, often very small: reduce "
+        "the loop gain far enough and the controller's gravity term no longer holds "
+        "the arm up. Frequencies where the phase crosses -180 deg at w = 0 come "
+        "from that falling mode.",
+    ])
+
+
+def _ki_section(analysis):
+    s = analysis.scenario
+    rh, lin = analysis.ki_limit_routh_hurwitz, analysis.ki_limit_linearized
+    rows = [["Routh-Hurwitz on s^3 + Kv s^2 + Kp s + Ki", f"Kp Kv = {rh:.6g}", ""],
+            ["linearised diagram at rest, bisection on the worst real part",
+             f"{lin:.10g}", f"{abs(lin - rh) / rh:.1e}"]]
+    for check in analysis.simulation_checks:
+        rows.append([f"simulation, Ki = {check.factor:g} x Kp Kv = {check.ki:.6g}, "
+                     f"{check.tf:g} s", check.verdict,
+                     f"error growth x{check.growth:.3g}"])
+    text = [
+        "## The stability condition Ki < Kp Kv, three ways",
+        "",
+        _table(["method", "Ki limit [1/s^3] / result", "relative difference"], rows),
+        "",
+        f"Ki = {s.ki:g} is {100 * s.ki / rh:.3g} % of the Routh-Hurwitz limit.",
+    ]
+    if not analysis.simulation_checks:
+        text.append("(No simulation check was run; `--simulation-check` runs one.)")
+    else:
+        text.append("Error growth is max |e| over the last quarter of the run over "
+                    "max |e| over its first quarter.")
+    return "\n".join(text)
+
+
+_LIMITS_OF_THE_METHOD = """\
+## What this analysis shows, and what it does not
+
+At rest the linearisation is a true linear model of small motions: poles in
+the open left half-plane prove that the rest point is locally exponentially
+stable (Lyapunov's indirect method), a pole in the right half-plane proves it
+unstable. Along the moving reference the linearised error dynamics are
+time-varying, de/dt = A(t) e. Checking that each frozen A(t_k) is stable is a
+heuristic, not a proof: a time-varying system can be unstable although every
+frozen A(t) is stable, and 50 samples say nothing about the instants between
+them. It is trustworthy when A(t) changes slowly compared with the decay rates
+(for exact computed torque A does not change at all). The margins are those
+of the linearised loop: they bound small, linear, time-invariant gain and
+phase changes, not large errors or model mismatch. The simulation is the
+check."""
+
+
+def markdown_report(analysis, explain=True):
+    """The Markdown text of :meth:`LawAnalysis.to_markdown`.
+
+    Parameters
+    ----------
+    analysis : LawAnalysis
+    explain : bool
+        Include the paragraph on what frozen-time analysis proves.
+    """
+    law, s = analysis.law, analysis.scenario
+    model = "exact (the controller's model is the arm)" if s.model is None or \
+        s.model == s.arm else f"mismatched: {s.model.to_dict()}"
+    parts = [
+        f"# Linearised analysis of law `{law.name}` ({law.title})",
+        "",
+        f"**Verdict: {analysis.verdict}.** {_verdict(analysis)[1]}",
+        "",
+        _table(["", ""], [
+            ["law", f"`{law.formula}`"],
+            ["gains", f"Kp = {s.kp:g} 1/s^2, Kv = {s.kv:g} 1/s"
+                      + (f", Ki = {s.ki:g} 1/s^3" if law.integral_action else "")],
+            ["arm", ", ".join(f"{k} = {v:g}" for k, v in s.arm.to_dict().items())],
+            ["controller model", model],
+            ["reference", f"q_d = ({s.trajectory.amplitude[0]:g} sin(pi t/{s.trajectory.period:g}), "
+                          f"{s.trajectory.amplitude[1]:g} cos(pi t/{s.trajectory.period:g})) rad"],
+        ]),
+        "",
+        _rest_section(analysis),
+        "",
+        _trajectory_section(analysis),
+        "",
+        _margins_section(analysis),
+        "",
+        _along_margins_section(analysis),
+    ]
+    if law.integral_action:
+        parts += ["", _ki_section(analysis)]
+    if explain:
+        parts += ["", _LIMITS_OF_THE_METHOD]
+    return "\n".join(parts) + "\n"
