@@ -94,7 +94,8 @@ __all__ = [
     "margins_along_trajectory", "disk_margin",
     "ki_limit_routh_hurwitz", "ki_limit_linearized", "KiSweep", "ki_sweep",
     "SimulationCheck", "simulation_check",
-    "LawAnalysis", "analyze", "json_number",
+    "LawAnalysis", "analyze", "json_number", "markdown_report",
+    "format_number", "format_poles",
 ]
 
 #: Number of frozen times ``t_k`` over one cycle of the reference.
@@ -1104,7 +1105,7 @@ class LawAnalysis:
         return markdown_report(self)
 
 
-def analyze(law, scenario=None, times=None, at=(), simulation=False):
+def analyze(law, scenario=None, times=None, at=(), simulation=False, simulation_tf=10.0):
     """Run every analysis of this module for one law.
 
     Parameters
@@ -1117,6 +1118,8 @@ def analyze(law, scenario=None, times=None, at=(), simulation=False):
         Extra rest configurations [rad] for the loop margins.
     simulation : bool
         For ``pid``: also run :func:`simulation_check` (two short runs).
+    simulation_tf : float
+        Horizon of those runs [s].
 
     Returns
     -------
@@ -1133,7 +1136,8 @@ def analyze(law, scenario=None, times=None, at=(), simulation=False):
             "ki_limit_routh_hurwitz": rh,
             "ki_limit_linearized": ki_limit_linearized(scenario),
             "ki_sweep": ki_sweep(scenario),
-            "simulation_checks": tuple(simulation_check(scenario, rh)) if simulation else (),
+            "simulation_checks": tuple(simulation_check(scenario, rh, tf=simulation_tf))
+            if simulation else (),
         }
     result = LawAnalysis(
         law=law, scenario=scenario,
@@ -1170,14 +1174,14 @@ def _verdict(analysis):
     where = []
     rest_bad = rest.offending_poles()
     if rest_bad:
-        where.append(f"at rest, poles {_poles_text(rest_bad[0][1])}")
+        where.append(f"at rest, poles {format_poles(rest_bad[0][1])}")
     along_bad = along.offending_poles()
     if along_bad:
         k = along.worst_index
         poles = along.poles[k]
         where.append(f"along the reference at {len(along_bad)} of {along.times.size} "
                      f"times (worst t = {along.points[k].t:.3g} s: poles "
-                     f"{_poles_text(poles[poles.real >= -along.axis_tolerance])})")
+                     f"{format_poles(poles[poles.real >= -along.axis_tolerance])})")
     headline = f"law {law}: {word} ({'; '.join(where)}{condition})"
     details = ("A pole with a real part >= 0 (within the linearisation's accuracy) "
                "is listed above; an unstable gain set is a result of the analysis, "
@@ -1187,8 +1191,14 @@ def _verdict(analysis):
 
 # -- the Markdown report --------------------------------------------------------
 
-def _number(value, digits=4):
-    """A figure for a table: 4 significant digits, "inf", or "none" for NaN."""
+def format_number(value, digits=4):
+    """A figure for a table: 4 significant digits, "inf", or "none" for NaN.
+
+    Examples
+    --------
+    >>> format_number(76.34541525), format_number(float("inf")), format_number(float("nan"))
+    ('76.35', 'inf', 'none')
+    """
     value = float(value)
     if math.isnan(value):
         return "none"
@@ -1238,7 +1248,14 @@ def _pole_text(p, digits=4):
     return f"{p.real:.{digits}g} ± {abs(p.imag):.{digits}g}j"
 
 
-def _poles_text(poles, digits=4):
+def format_poles(poles, digits=4):
+    """Poles as text, conjugate pairs as ``a ± bj``, repeated ones counted.
+
+    Examples
+    --------
+    >>> format_poles([-10, -10 + 2e-5j, -10 - 2e-5j, -10, -1 + 2j, -1 - 2j])
+    '-10 (×4), -1 ± 2j'
+    """
     parts = []
     for p, count in _pole_groups(poles):
         parts.append(_pole_text(p, digits) + (f" (×{count})" if count > 1 else ""))
@@ -1284,7 +1301,7 @@ def _rest_section(analysis):
         _table(["pole [1/s]", "multiplicity", "damping ratio", "natural frequency [rad/s]"], rows),
         "",
         f"Textbook (exact model knowledge): each joint's error has the characteristic "
-        f"polynomial `{polynomial}`, roots {_poles_text(np.roots(coefficients), 6)}.",
+        f"polynomial `{polynomial}`, roots {format_poles(np.roots(coefficients), 6)}.",
     ]
     if exact_model:
         text.append(
@@ -1317,7 +1334,7 @@ def _trajectory_section(analysis, rows_wanted=10):
                      f"{point.q[0]:.4f}, {point.q[1]:.4f}",
                      f"{along.max_real_parts[k]:.5g}",
                      f"{along.min_dampings[k]:.4g}",
-                     _poles_text(along.poles[k])])
+                     format_poles(along.poles[k])])
     period = analysis.scenario.trajectory.cycle_time
     feedforward = "" if analysis.law.acceleration_feedforward else (
         " This law has no acceleration feed-forward, so the arm does not "
@@ -1350,10 +1367,10 @@ def _margin_rows(margins):
     for j, m in enumerate(margins.joints):
         gm = m.gain_margin
         kind = "" if not np.isfinite(gm) else (" (lower)" if gm < 1 else " (upper)")
-        rows.append([f"joint {j + 1}", _number(gm) + kind,
-                     _number(m.gain_margin_db, 4) if np.isfinite(gm) else "inf",
-                     _number(m.phase_margin_deg), _number(m.gain_crossover_rad_s),
-                     _number(m.phase_crossover_rad_s)])
+        rows.append([f"joint {j + 1}", format_number(gm) + kind,
+                     format_number(m.gain_margin_db, 4) if np.isfinite(gm) else "inf",
+                     format_number(m.phase_margin_deg), format_number(m.gain_crossover_rad_s),
+                     format_number(m.phase_crossover_rad_s)])
     return rows
 
 
@@ -1365,7 +1382,7 @@ def _disk_text(margins):
     low, high = margins.disk_gain_range()
     return (f"MIMO disk margin (balanced, both joints perturbed at once): "
             f"alpha = {margins.disk_margin:.4g}. The loop stays stable for any "
-            f"simultaneous gain factors in [{low:.3g}, {_number(high, 3)}] or phase "
+            f"simultaneous gain factors in [{low:.3g}, {format_number(high, 3)}] or phase "
             f"changes up to ±{margins.disk_phase_margin_deg():.3g} deg in both joints.")
 
 
@@ -1420,9 +1437,9 @@ def _along_margins_section(analysis):
     for j in range(JOINTS):
         for figure in FIGURES:
             low, high = along.range(j, figure)
-            rows.append([f"joint {j + 1}", names[figure], _number(low), _number(high)])
+            rows.append([f"joint {j + 1}", names[figure], format_number(low), format_number(high)])
     low, high = along._range(along.disk_margins())
-    rows.append(["both", "disk margin alpha", _number(low), _number(high)])
+    rows.append(["both", "disk margin alpha", format_number(low), format_number(high)])
     return "\n".join([
         "## Loop margins along the reference",
         "",
