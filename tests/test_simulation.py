@@ -124,11 +124,21 @@ def test_csv_has_the_documented_columns_at_full_precision(tmp_path, default_resu
         assert not list(tmp_path.glob("*.part"))
 
 
-def test_unstable_integral_gain_is_reported_as_divergence():
-    r = tc.simulate("pid", ki=2500.0, tf=20.0, samples=2001)
-    assert r.diverged and 0 < r.diverged_at < 20.0
-    assert r.t[-1] == pytest.approx(r.diverged_at)
-    assert np.all(np.isfinite(r.q)) and r.q.shape[1] == r.t.size < 2001
+@pytest.mark.parametrize("ki", [2500.0, 6000.0])
+def test_unstable_integral_gain_is_reported_as_divergence(ki):
+    """Ki > Kp Kv = 2000: the arm loses the reference within the default 10 s."""
+    r = tc.simulate("pid", ki=ki)
+    assert r.diverged and 0 < r.diverged_at < 10.0
+    assert r.t[-1] <= r.diverged_at
+    assert np.all(np.isfinite(r.q)) and r.q.shape[1] == r.t.size < 1000
+    # Stopped where the error had grown by half a turn beyond its start (0.1 rad).
+    assert np.max(np.abs(r.e[:, -1])) == pytest.approx(np.pi + 0.1, abs=0.3)
+    assert np.max(np.abs(r.e[:, :10])) < 0.2
+
+
+def test_large_initial_error_alone_is_not_divergence():
+    r = tc.simulate("ct", x0=(3.0, -2.5, 0.0, 0.0), tf=2.0, samples=201)
+    assert not r.diverged and np.max(np.abs(r.e[:, -1])) < 1e-3
 
 
 def test_just_below_the_stability_limit_converges():

@@ -18,10 +18,16 @@ from .scenario import Scenario
 
 __all__ = ["simulate", "SimulationResult", "DIVERGENCE_LIMIT", "CSV_COLUMNS"]
 
-#: A run is declared diverged once any angle [rad] or rate [rad/s] exceeds
-#: this in magnitude: far beyond any motion the laws produce when stable
-#: (the seed's run stays below 1 rad/s), far below overflow.
+#: A run is declared diverged once any state (angle [rad], rate [rad/s],
+#: integral [rad s]) exceeds this in magnitude: far beyond any motion the
+#: laws produce when stable (the seed's run stays below 1 rad/s), far below
+#: overflow.
 DIVERGENCE_LIMIT = 1.0e3
+
+#: ...or once a joint's tracking error has grown by more than half a turn
+#: [rad] beyond the largest initial error: the arm has lost the reference
+#: and is swinging over, whatever it does next.
+DIVERGENCE_ERROR_GROWTH = np.pi
 
 #: Column names of :meth:`SimulationResult.to_csv`; ``pid`` adds ``eps1, eps2``.
 CSV_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "q1d", "q2d", "e1", "e2",
@@ -55,8 +61,10 @@ class SimulationResult:
     eps : ndarray or None
         Integral of the error [rad s], ``pid`` only.
     diverged : bool
-        True if the state left ``|x| <= DIVERGENCE_LIMIT`` (the run was
-        stopped there; the arrays end at that time).
+        True if the run was stopped because the loop went unstable: a state
+        left ``|x| <= DIVERGENCE_LIMIT``, a tracking error grew by more than
+        ``DIVERGENCE_ERROR_GROWTH`` (half a turn) beyond its initial size,
+        or a value became non-finite.  The arrays end at that time.
     diverged_at : float or None
         Time [s] of divergence.
     nfev : int or None
@@ -186,10 +194,7 @@ def simulate(law, scenario=None, **overrides):
     counter = _count_evaluations(system)
     timepts = np.linspace(0.0, scenario.tf, scenario.samples)
 
-    def left_bounds(t, x):
-        return DIVERGENCE_LIMIT - np.max(np.abs(x)) if np.all(np.isfinite(x)) \
-            else -1.0
-    left_bounds.terminal = True
+    left_bounds = _divergence_event(system, scenario)
 
     start = time.perf_counter()
     with np.errstate(all="ignore"):
@@ -218,6 +223,25 @@ def initial_state(system, scenario):
     for name, value in zip(names, scenario.x0):
         x0[system.state_labels.index(name)] = value
     return x0
+
+
+def _divergence_event(system, scenario):
+    """A terminal solver event: zero when the loop is declared diverged."""
+    rows = [system.state_labels.index(f"arm_q[{joint}]") for joint in range(2)]
+    q0 = np.asarray(scenario.x0[:2])
+    error_limit = DIVERGENCE_ERROR_GROWTH + np.max(
+        np.abs(scenario.trajectory.desired(0.0)[0] - q0))
+
+    def margin(t, x):
+        if not np.all(np.isfinite(x)):
+            return -1.0
+        error = np.max(np.abs(scenario.trajectory.desired(t)[0] - x[rows]))
+        # Both margins are positive while the run is healthy; the smaller
+        # crosses zero first.  Scaled so that either is a distance in rad.
+        return min(DIVERGENCE_LIMIT - np.max(np.abs(x)), error_limit - error)
+
+    margin.terminal = True
+    return margin
 
 
 def _count_evaluations(system):
