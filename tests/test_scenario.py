@@ -75,7 +75,8 @@ def test_missing_model_file(tmp_path):
 
 @pytest.mark.parametrize("field,value", [("kp", 0.0), ("kv", -1.0), ("ki", -0.5),
                                          ("tf", 0.0), ("tf", float("nan")),
-                                         ("samples", 2.5), ("x0", (0, 0, 0)),
+                                         ("samples", 2.5), ("samples", 10**8),
+                                         ("x0", (0, 0, 0)),
                                          ("rtol", 0.0), ("method", "euler")])
 def test_scenario_rejects_bad_values(field, value):
     with pytest.raises(tc.ParameterError, match=field):

@@ -71,6 +71,10 @@ DEFAULT_METHOD = "DOP853"
 DEFAULT_RTOL = 1e-10
 DEFAULT_ATOL = 1e-10
 
+#: Upper bound on ``samples``: each sample stores ~16 signals, so this caps a
+#: run's output near 2 GB rather than letting it fail with MemoryError.
+MAX_SAMPLES = 10_000_000
+
 #: The seed's MATLAB ``ode23`` settings: ``RK23``, RelTol 1e-3, AbsTol 1e-6.
 SEED_SOLVER = {"method": "RK23", "rtol": 1e-3, "atol": 1e-6}
 
@@ -96,7 +100,8 @@ class Scenario:
     tf : float
         Final time [s], > 0.
     samples : int
-        Number of output samples on ``linspace(0, tf, samples)``, >= 2.
+        Number of output samples on ``linspace(0, tf, samples)``, from 2 to
+        :data:`MAX_SAMPLES`.
     method : str
         :func:`scipy.integrate.solve_ivp` method, one of
         :data:`SOLVER_METHODS`.
@@ -141,7 +146,7 @@ class Scenario:
         set_("ki", gains.ki)
         set_("x0", finite_vector("x0", self.x0, 4))
         set_("tf", positive_number("tf", self.tf))
-        set_("samples", whole_number("samples", self.samples, 2))
+        set_("samples", whole_number("samples", self.samples, 2, MAX_SAMPLES))
         if self.method not in SOLVER_METHODS:
             raise ParameterError(
                 f"unknown solver method {self.method!r}{suggest(self.method, SOLVER_METHODS)}",

@@ -60,9 +60,10 @@ def nonnegative_number(field, value):
     return value
 
 
-def whole_number(field, value, minimum):
-    """Return `value` as an int, or raise unless it is an integer >= `minimum`."""
-    allowed = f"a whole number >= {minimum}"
+def whole_number(field, value, minimum, maximum=None):
+    """Return `value` as an int, or raise unless ``minimum <= value <= maximum``."""
+    allowed = f"a whole number >= {minimum}" if maximum is None else \
+        f"a whole number from {minimum} to {maximum:,}"
     if isinstance(value, float) and value.is_integer():
         value = int(value)
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
@@ -72,6 +73,9 @@ def whole_number(field, value, minimum):
     value = int(value)
     if value < minimum:
         raise ParameterError(f"{field} must be at least {minimum}, got {value}",
+                             field=field, value=value, allowed=allowed)
+    if maximum is not None and value > maximum:
+        raise ParameterError(f"{field} must be at most {maximum:,}, got {value:,}",
                              field=field, value=value, allowed=allowed)
     return value
 
