@@ -497,10 +497,8 @@ def rest_analysis(law, scenario=None, at=REST_CONFIGURATION):
 
     Examples
     --------
-    >>> import numpy as np
-    >>> p = rest_analysis("pid").poles[0]
-    >>> np.allclose(np.sort_complex(p), np.sort_complex(np.tile(np.roots([1, 20, 100, 500]), 2)))
-    True
+    >>> print(format_poles(rest_analysis("pid").poles[0]))
+    -15.65 (×2), -2.174 ± 5.217j (×2)
     """
     law = get_law(law)
     scenario = Scenario() if scenario is None else scenario
