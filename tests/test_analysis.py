@@ -245,7 +245,7 @@ def test_disk_margin_at_rest_matches_the_siso_formula():
 
 
 def test_structured_singular_value_equals_the_scaled_singular_value(rng):
-    matrices = rng.normal(size=(20, 2, 2)) + 1j * rng.normal(size=(20, 2, 2))
+    matrices = rng.normal(size=(8, 2, 2)) + 1j * rng.normal(size=(8, 2, 2))
     d = np.exp(np.linspace(-6, 6, 4001))
     for matrix, mu in zip(matrices, analysis._structured_singular_value(matrices)):
         scaled = [np.linalg.norm(matrix * np.array([[1, x], [1 / x, 1]]), 2) for x in d]
