@@ -39,6 +39,9 @@ __all__ = [
 class ArmParams:
     """Physical parameters of the two-link arm.
 
+    The defaults are those of Lewis Example 3.4-1.  Values are checked on
+    construction; a bad one raises :class:`~twolink_ctl.ParameterError`.
+
     Parameters
     ----------
     m1, m2 : float
@@ -47,9 +50,6 @@ class ArmParams:
         Link lengths [m], > 0.
     g : float
         Gravitational acceleration [m/s^2], > 0.
-
-    The defaults are those of Lewis Example 3.4-1.  Values are checked on
-    construction; a bad one raises :class:`~twolink_ctl.ParameterError`.
 
     Examples
     --------

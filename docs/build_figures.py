@@ -1,0 +1,178 @@
+"""Make everything the docs show that comes from running the code.
+
+Run ``python docs/build_figures.py`` (``mkdocs build`` and ``mkdocs serve``
+run it through ``docs/hooks.py``).  It writes, into ``docs/generated/``
+(not under version control):
+
+- ``NAME/`` and ``NAME.txt`` for each lesson ``examples/NAME.py``: its
+  figures, and what it printed, which the lesson's page includes;
+- ``diagrams/LAW.svg`` and ``diagrams/LAW.dot``: the closed loop of each law,
+  drawn by :func:`twolink_ctl.diagram_dot` from the diagram's own wiring
+  (needs Graphviz's ``dot``: a missing ``dot`` fails the build);
+- ``laws.md``: the table of laws, from :data:`twolink_ctl.LAWS`;
+- ``landing/``: the figures of the home page;
+- ``analysis.txt``: the linearised analysis of the four laws.
+
+Any failure stops with a message, so ``mkdocs build --strict`` never
+publishes a page whose figures or numbers are missing or stale.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+GENERATED = ROOT / "docs" / "generated"
+EXAMPLES = ROOT / "examples"
+
+
+def lessons():
+    return sorted(p.stem for p in EXAMPLES.glob("*.py") if not p.name.startswith("_"))
+
+
+def run_lesson(name):
+    """Run ``examples/NAME.py --out NAME`` in GENERATED; keep its stdout."""
+    env = dict(os.environ, MPLBACKEND="Agg")
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py"), "--out", name],
+                          cwd=GENERATED, capture_output=True, text=True, env=env)
+    if done.returncode != 0:
+        raise SystemExit(f"examples/{name}.py failed (exit {done.returncode}):\n"
+                         f"{done.stderr}")
+    (GENERATED / f"{name}.txt").write_text(done.stdout)
+    return name, time.perf_counter() - start
+
+
+def diagrams():
+    import twolink_ctl as tc
+    from twolink_ctl.graph import render_dot
+
+    if shutil.which("dot") is None:
+        raise SystemExit("Graphviz 'dot' is needed to draw the block diagrams "
+                         "(Debian/Ubuntu: apt-get install graphviz)")
+    folder = GENERATED / "diagrams"
+    folder.mkdir(exist_ok=True)
+    for law in tc.LAWS:
+        dot = tc.diagram_dot(law)
+        (folder / f"{law}.dot").write_text(dot)
+        render_dot(dot, folder / f"{law}.svg")
+    dot = tc.diagram_dot("pid", reference="input")
+    (folder / "pid_input.dot").write_text(dot)
+    render_dot(dot, folder / "pid_input.svg")
+
+
+def law_table():
+    import twolink_ctl as tc
+
+    rows = ["| # | name | law | feed-forward `ddq_d` | cancels `V(q, dq)` | integral |",
+            "|---|---|---|---|---|---|"]
+    for law in tc.LAWS.values():
+        yes = lambda flag: "yes" if flag else "no"  # noqa: E731
+        rows.append(f"| {law.number} | `{law.name}` | `{law.formula}` | "
+                    f"{yes(law.acceleration_feedforward)} | "
+                    f"{yes(law.coriolis_compensation)} | {yes(law.integral_action)} |")
+    (GENERATED / "laws.md").write_text("\n".join(rows) + "\n")
+
+
+def landing():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import twolink_ctl as tc
+    from twolink_ctl import plots
+
+    folder = GENERATED / "landing"
+    folder.mkdir(exist_ok=True)
+    results = [tc.simulate(law) for law in tc.LAWS]
+    fig = plots.comparison_errors_figure(results, log=True)
+    plots.save_figure(fig, folder / "comparison_errors.png")
+    plt.close(fig)
+
+
+def analysis_report():
+    import numpy as np
+
+    import twolink_ctl as tc
+    from twolink_ctl import analysis
+
+    lines = ["Closed-loop poles (Lewis Example 3.4-1, Kp = 100, Kv = 20, Ki = 500)",
+             "",
+             f"{'law':<12}{'at rest, q = (0, 0)':<44}{'along the trajectory (50 frozen times)'}",
+             f"{'':<12}{'poles [1/s]':<44}{'worst Re [1/s]':>16}{'min damping':>13}  verdict"]
+    for law in tc.LAWS:
+        rest = analysis.rest_analysis(law)
+        along = analysis.frozen_time_analysis(law)
+        text = _pole_list(rest.poles[0])
+        lines.append(f"{law:<12}{text:<44}{along.max_real_part:>16.4f}"
+                     f"{along.min_damping:>13.4f}  {along.verdict}")
+    lines += ["", "Loop margins at the joint torques, at rest q = (0, 0), loop-at-a-time",
+              "", f"{'law':<12}{'joint':>6}{'gain margin':>14}{'phase margin':>15}"
+              f"{'w_gc [rad/s]':>14}{'w_pc [rad/s]':>14}{'disk margin':>13}"]
+    for law in tc.LAWS:
+        margins = analysis.loop_margins(law)
+        for j, m in enumerate(margins.joints):
+            disk = f"{margins.disk_margin:>13.4f}" if j == 0 else ""
+            crossover = "none" if np.isnan(m.phase_crossover_rad_s) else \
+                f"{m.phase_crossover_rad_s:.4g}"
+            lines.append(f"{law if j == 0 else '':<12}{j + 1:>6}{m.gain_margin:>14.4g}"
+                         f"{m.phase_margin_deg:>13.2f} deg{m.gain_crossover_rad_s:>11.4g}"
+                         f"{crossover:>14}{disk}")
+    limit = analysis.ki_limit_routh_hurwitz(100, 20)
+    lines += ["", f"PID: Ki limit by Routh-Hurwitz Kp Kv = {limit:g}; by the linearised "
+              f"diagram {analysis.ki_limit_linearized():.6f};",
+              f"     lower gain margin at rest Ki / (Kp Kv) = {500 / limit:g}"]
+    (GENERATED / "analysis.txt").write_text("\n".join(lines) + "\n")
+
+
+def _pole_list(poles, digits=4):
+    """``"-10 (x4)"``, ``"-2.174 +/- 5.217j"``: poles grouped at `digits` decimals.
+
+    A repeated pole comes out of an eigenvalue solver split by about the
+    square root of the rounding error (1e-5 here), so poles are grouped
+    after rounding and conjugate pairs are written once.
+    """
+    import numpy as np
+
+    groups = {}
+    for p in poles:
+        key = (round(float(p.real), digits), round(abs(float(p.imag)), digits))
+        groups[key] = groups.get(key, 0) + 1
+    parts = []
+    for (re, im), count in sorted(groups.items()):
+        if im == 0:
+            parts.append(f"{re:g}" + (f" (x{count})" if count > 1 else ""))
+        else:
+            pairs = count // 2
+            parts.append(f"{re:g} +/- {im:g}j" + (f" (x{pairs})" if pairs > 1 else ""))
+    return ", ".join(parts)
+
+
+def main():
+    start = time.perf_counter()
+    if GENERATED.exists():
+        shutil.rmtree(GENERATED)
+    GENERATED.mkdir(parents=True)
+    # The lessons are separate processes: run two at a time while this one
+    # draws the diagrams and the landing figure.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        jobs = [pool.submit(run_lesson, name) for name in lessons()]
+        diagrams()
+        law_table()
+        landing()
+        analysis_report()
+        timings = [job.result() for job in jobs]
+    for name, seconds in timings:
+        print(f"docs: examples/{name}.py ran in {seconds:.1f} s")
+    print(f"docs: generated/ built in {time.perf_counter() - start:.1f} s")
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    main()
