@@ -55,14 +55,15 @@ see that cancellation.  Linearised at ``q`` it is
 
     L(s) = (M (Kv s + Kp) - dG/dq) (M s^2 + dG/dq)^-1,
 
-(laws without feed-forward, at rest; the others add velocity terms), so
-the gravity stiffness ``dG/dq`` shifts the loop.  It vanishes at
-``q = (0, 0)`` (arm horizontal), where each joint's loop is exactly
-``(Kv s + Kp) / s^2`` (PID: ``(Kv s^2 + Kp s + Ki) / s^3``); elsewhere the
-open-loop plant ``M s^2 + dG/dq`` has a pole on the positive real axis
-below the horizontal, and the loop acquires a lower gain margin:
-reduce the gain far enough and the gravity compensation no longer holds the
-arm up.
+(at rest; moving points add velocity terms), so gravity's stiffness
+``dG/dq`` shifts the loop.  It vanishes at ``q = (0, 0)`` (arm horizontal),
+where each joint's loop is exactly ``(Kv s + Kp) / s^2`` (PID:
+``(Kv s^2 + Kp s + Ki) / s^3``).  Where ``dG/dq`` has a negative eigenvalue
+(near the horizontal: unless both links point below it) the arm with its
+torque held fixed falls away: ``M s^2 + dG/dq`` has a real pole in the right
+half-plane, and the loop can have a small *lower* gain margin (reduce the
+gain that far and the controller no longer holds the arm up).  Where it is
+positive definite the arm with fixed torque swings like a pendulum instead.
 """
 
 from __future__ import annotations
@@ -531,7 +532,10 @@ class JointMargins:
         dB).  ``inf`` if the Nyquist plot never crosses the negative real
         axis.  A value below 1 is a *lower* gain margin: the loop is
         conditionally stable and goes unstable if the gain is *reduced* by
-        this factor (PID at rest: ``Ki / (Kp Kv)``).
+        this factor (PID at rest: ``Ki / (Kp Kv)``).  Where the plot crosses
+        the negative real axis more than once, :func:`control.stability_margins`
+        returns the crossing whose margin is nearest to 1 (smallest
+        ``|log gm|``), lower or upper.
     phase_margin_deg : float
         Phase margin [deg]; ``inf`` if ``|L|`` never crosses 1.
     gain_crossover_rad_s : float
@@ -1449,13 +1453,21 @@ def _along_margins_section(analysis):
         "Why they move although the closed-loop poles of exact computed torque do "
         "not: in closed loop the controller cancels gravity, so the error dynamics "
         "are the same at every configuration. A loop broken at the torque sees the "
-        "arm *without* that cancellation: linearised at q it contains gravity's "
-        "stiffness dG/dq, which is zero only with the arm horizontal. Away from "
-        "q = (0, 0) the open-loop arm M s^2 + dG/dq has a real unstable pole (it "
-        "falls), and the loop gains a lower gain margin, often very small: reduce "
-        "the loop gain far enough and the controller's gravity term no longer holds "
-        "the arm up. Frequencies where the phase crosses -180 deg at w = 0 come "
-        "from that falling mode.",
+        "arm *without* that cancellation: linearised at rest at q it is "
+        "L(s) = (M (Kv s + Kp) - K) (M s^2 + K)^-1 with K = dG/dq, gravity's "
+        "stiffness (moving points add velocity terms). K = 0 with the arm "
+        "horizontal, q = (0, 0), where L is the textbook loop above. Where K has a "
+        "negative eigenvalue (near the horizontal: unless both links point below "
+        "it) the arm with its torque held fixed falls away from the point: "
+        "M s^2 + K has a real pole in the right half-plane, L(0) can be real and "
+        "negative (a phase crossover at 0 rad/s), and the loop then has a *lower* "
+        "gain margin, small because Kp M is large compared with K: scale the loop "
+        "gain down by that factor and the controller no longer holds the arm up. "
+        "Where K is positive definite the arm with fixed torque swings about the "
+        "point like a pendulum and the gain margin can be infinite. Along the "
+        "reference the links cross the horizontal, so the gain margin switches "
+        "between such cases; the phase margin and the disk margin, set near the "
+        "crossover frequency, move only slightly.",
     ])
 
 

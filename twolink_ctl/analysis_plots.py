@@ -168,7 +168,7 @@ def nyquist_figure(analysis):
             ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, color="0.6", linestyle=":"))
             ax.set_title("zoom: the critical point -1 and the unit circle")
         else:
-            ax.set_title("whole contour (large arcs scaled, dashed)")
+            ax.set_title("whole contour (joint 1 dashed: w < 0; outer arcs scaled down)")
     fig.suptitle(_title(analysis, f"Nyquist plot of each joint's loop, {margins.point.label}"))
     return fig
 
