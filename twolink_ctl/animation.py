@@ -43,14 +43,23 @@ _DESIRED_POSE_STYLE = {"color": "0.55", "linewidth": 1.5, "linestyle": (0, (4, 2
                        "zorder": 3}
 
 
+#: A run too short for this many frames at `fps` (one that diverged at
+#: once) is shown in slow motion, on this many of its samples.
+MIN_FRAMES = 20
+
+
 def frame_indices(t, fps=DEFAULT_FPS):
     """Indices of the samples shown, about `fps` per second of `t` [s].
 
-    Always includes the first and the last sample.
+    Always includes the first and the last sample; a run that would get
+    fewer than :data:`MIN_FRAMES` frames gets that many (or all its
+    samples), shown in slow motion.
     """
     t = np.asarray(t, dtype=float)
     if len(t) < 2:
         return np.arange(len(t))
+    if (t[-1] - t[0]) * fps < MIN_FRAMES:
+        return np.unique(np.linspace(0, len(t) - 1, min(len(t), MIN_FRAMES)).round().astype(int))
     wanted = np.arange(t[0], t[-1], 1.0 / fps)
     after = np.searchsorted(t, wanted).clip(1, len(t) - 1)
     before = after - 1

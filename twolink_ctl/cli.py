@@ -25,7 +25,7 @@ __all__ = [
     "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED",
     "add_law_argument", "add_scenario_arguments", "scenario_from_args",
     "laws_from_args", "prepare_output_dir", "write_run_record", "run",
-    "stability_warnings", "UsageError",
+    "stability_warnings", "UsageError", "recorded_laws",
 ]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -125,6 +125,37 @@ def laws_from_args(args):
     if str(args.law).strip().lower() == "all":
         return list(LAWS.values())
     return [get_law(args.law)]
+
+
+def recorded_laws(path):
+    """The law names a ``run.json`` record lists, or None.
+
+    None for a file that is not JSON, or has no ``"laws"``: a TOML model
+    file names no laws.  Problems with reading the file are left to
+    :meth:`Scenario.from_file`, which reports them.
+
+    Raises
+    ------
+    ParameterError
+        If the record lists a law that does not exist.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".json":
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    laws = data.get("laws") if isinstance(data, dict) else None
+    if laws is None:
+        return None
+    if not isinstance(laws, list) or not laws:
+        raise ParameterError("laws must be a non-empty list of law names",
+                             field="laws", value=laws, source=str(path))
+    try:
+        return [get_law(law).name for law in laws]
+    except ParameterError as err:
+        raise err.located(str(path)) from None
 
 
 def prepare_output_dir(path):

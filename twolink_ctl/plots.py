@@ -148,11 +148,15 @@ def _desired_line(ax, x, y, label="desired"):
 
 
 def _time_axis(ax, result):
-    """Time on x over the whole scenario horizon; a marker where a run stopped."""
-    ax.set_xlim(0.0, result.scenario.tf)
+    """Time on x: the scenario's horizon, or up to where a diverged run stopped."""
+    ax.set_xlim(0.0, _end_time(result))
     ax.set_xlabel(_TIME_LABEL)
-    if result.diverged:
-        ax.axvline(result.diverged_at, color="0.35", linestyle=":", linewidth=1.0)
+
+
+def _end_time(result):
+    if result.diverged and result.diverged_at:
+        return result.diverged_at
+    return result.scenario.tf
 
 
 def _legend(ax, where="right", **kwargs):
@@ -269,7 +273,7 @@ def _tool_axes(ax, result):
     ax.set_xlabel("tool $x$ [m]", labelpad=10)
     ax.set_ylabel(_TIME_LABEL, labelpad=8)
     ax.set_zlabel("tool $y$ [m]", labelpad=8)
-    ax.set_ylim(0.0, result.scenario.tf)
+    ax.set_ylim(0.0, _end_time(result))
     ax.set_box_aspect((1.0, 1.9, 1.0), zoom=1.0)
     ax.view_init(elev=25, azim=-22)
     ax.tick_params(labelsize=8, pad=2)
@@ -448,7 +452,7 @@ def comparison_errors_figure(results, log=False):
         ax.set_ylabel(f"$|e_{n}|$ [rad]" if log else
                       f"$e_{n} = q_{{d{n}}} - q_{n}$ [rad]")
         ax.set_title(f"joint {n}")
-        ax.set_xlim(0.0, max((r.scenario.tf for r in results), default=1.0))
+        ax.set_xlim(0.0, max((_end_time(r) for r in results), default=1.0))
     axes[-1].set_xlabel(_TIME_LABEL)
     _legend(axes[-1], "below", ncols=2)
     scale = "log scale" if log else "linear scale"

@@ -1,7 +1,18 @@
-"""Command line: ``python -m twolink_ctl.simulate --law LAW``.
+"""Command line: ``python -m twolink_ctl.simulate --law LAW [options]``.
 
-Simulates the closed loop of one law (or all four) on a scenario and prints
-a summary.  The library function of the same name is
+Simulates the closed loop of one law (or all four) on a scenario, prints a
+summary table, and writes the results into a folder: per law the CSV of the
+run, the seed's seven figures (corrected), a one-page summary and, with
+``--animate``, a GIF of the arm; with ``--law all`` the laws' errors
+compared, as a figure and a table; and ``run.json``, which reruns the lot.
+Also installed as ``twolink-simulate``.  Run it with ``--help`` for the
+options.
+
+Exit status: 0 success, 1 a run that failed or diverged (whatever was
+computed is still written), 2 a usage or input error (nothing is written),
+130 interrupted.
+
+The library function of the same name is
 :func:`twolink_ctl.simulation.simulate`; see the note at the end of this
 module.
 """
@@ -9,56 +20,404 @@ module.
 from __future__ import annotations
 
 import argparse
+import csv
+import os
 import sys
+import time
 import types
+import warnings
+from pathlib import Path
 
-from . import simulation
-from .controllers import LAWS, get_law
-from .errors import ParameterError, SimulationError
-from .scenario import Scenario
+from . import cli, simulation
+from .controllers import get_law
+from .errors import SimulationError
+from .files import atomic_writer
+
+FORMATS = ("png", "pdf", "svg")
+
+#: Columns of ``comparison.csv``, one row per law (units in the names' docs:
+#: errors [rad], torques [N m], wall time [s]).
+COMPARISON_COLUMNS = (
+    "law", "max_error", "max_error_last_half", "rms_error", "final_error",
+    "peak_torque1", "peak_torque2", "method", "rtol", "atol", "nfev",
+    "wall_time", "diverged_at",
+)
+
+_DESCRIPTION = """\
+Simulate the two-link planar elbow arm under computed-torque control
+(Lewis, Abdallah & Dawson, Control of Robot Manipulators, Example 3.4-1):
+print a summary table, and write CSV files and figures into a folder.
+A run.json in that folder records the run, so that it can be repeated."""
+
+_EXAMPLES = """\
+examples:
+  python -m twolink_ctl.simulate
+      all four laws on Lewis Example 3.4-1; figures and CSV files in results/
+  python -m twolink_ctl.simulate --law pid --ki 2500 --tf 20 --animate
+      an integral gain above Kp*Kv = 2000: a warning, then the arm winds up
+      until the run stops at t = 9.2 s (exit status 1), and a GIF of it
+  python -m twolink_ctl.simulate --law ct --seed-solver --format pdf --out seed
+      law 1 with the seed's ode23 settings, figures as PDF in seed/
+  python -m twolink_ctl.simulate --model results/run.json --out rerun
+      the run recorded in results/run.json again (same scenario and laws)
+
+files written into DIR, for each law LAW (ct, ct-gravity, pd-gravity, pid):
+  LAW.csv                 t, q1, q2, dq1, dq2, q1d, q2d, e1, e2, tau1, tau2
+                          (pid adds eps1, eps2); SI units: s, rad, rad/s, N m
+  LAW_angles, LAW_velocities, LAW_phase, LAW_tool_desired, LAW_tool_path,
+  LAW_torques, LAW_errors
+                          the seed's seven figures, in --format
+  LAW_summary             one page: angles, error, torques, tool path
+  LAW_arm.gif             the arm moving (with --animate)
+with --law all also comparison_errors (figure) and comparison.csv (the
+table), and always run.json (scenario, laws, versions, command line; give
+it to --model to rerun).  Other files in DIR are left alone.
+
+summary table, one row per law: the largest tracking error |e| [rad] over
+the whole run and over its second half (the steady state), the RMS and the
+final error [rad], the peak torque of each joint [N m], the solver, its
+number of right-hand side evaluations and its wall time [s].
+
+exit status: 0 success, 1 a run diverged or failed (what was computed is
+still written), 2 bad usage or input (nothing written), 130 interrupted.
+"""
 
 
-def build_parser():
+def _prog():
+    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    return name if name.startswith("twolink-simulate") else "python -m twolink_ctl.simulate"
+
+
+def build_parser(prog=None):
+    """The argument parser of the command line."""
     parser = argparse.ArgumentParser(
-        prog="python -m twolink_ctl.simulate",
-        description="Simulate the two-link arm under a computed-torque law "
-                    "(Lewis, Abdallah & Dawson, Example 3.4-1).")
-    names = [law.name for law in LAWS.values()]
-    parser.add_argument("--law", default="all",
-                        help=f"one of {', '.join(names)} (or 1-4), or 'all' "
-                             "(default)")
-    parser.add_argument("--model", metavar="FILE",
-                        help="scenario model file (TOML); default: the built-in "
-                             "Lewis Example 3.4-1")
+        prog=prog or _prog(),
+        usage="%(prog)s [--law LAW] [options]",
+        description=_DESCRIPTION,
+        epilog=_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    cli.add_law_argument(parser)
+    # None, not "all": a run.json given to --model then brings its own laws.
+    parser.set_defaults(law=None)
+    cli.add_scenario_arguments(parser)
+    output = parser.add_argument_group("output")
+    output.add_argument("--out", default="results", metavar="DIR",
+                        help="folder for the results; created if needed, "
+                             "other files in it are kept (default: results/)")
+    output.add_argument("--format", default="png", choices=FORMATS,
+                        help="file format of the figures (default: png)")
+    output.add_argument("--no-plots", action="store_true",
+                        help="write the CSV files and run.json only, no figures")
+    output.add_argument("--log-errors", action="store_true",
+                        help="tracking errors as |e| [rad] on a log scale, in "
+                             "LAW_errors and comparison_errors")
+    output.add_argument("--animate", action="store_true",
+                        help="also write LAW_arm.gif, the arm moving "
+                             "(10 frames per simulated second, about 3 s of "
+                             "rendering per 10 s run)")
+    output.add_argument("--show", action="store_true",
+                        help="open the figures in windows at the end "
+                             "(default: only write them)")
+    output.add_argument("--quiet", "-q", action="store_true",
+                        help="print nothing but errors")
     return parser
 
 
-def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        scenario = Scenario() if args.model is None else Scenario.from_file(args.model)
-        laws = list(LAWS.values()) if args.law == "all" else [get_law(args.law)]
-    except ParameterError as err:
-        parser.error(str(err))
-    status = 0
-    print(f"{'law':<12}{'max |e| [rad]':>15}{'last half':>12}{'final':>12}"
-          f"{'RHS calls':>11}{'time [s]':>10}")
+# -- the summary table ------------------------------------------------------------
+
+_TABLE = (
+    # two heading lines, width, how to show a row's value
+    ("law", "", 10, lambda r, m: r.law.name),
+    ("max |e|", "[rad]", 9, lambda r, m: f"{m['max_error']:.2e}"),
+    ("max |e|", "2nd half", 9, lambda r, m: f"{m['max_error_last_half']:.2e}"),
+    ("RMS e", "[rad]", 9, lambda r, m: f"{m['rms_error']:.2e}"),
+    ("final|e|", "[rad]", 9, lambda r, m: f"{m['final_error']:.2e}"),
+    ("|tau1|", "[N m]", 9, lambda r, m: _torque(m["peak_torque"][0])),
+    ("|tau2|", "[N m]", 9, lambda r, m: _torque(m["peak_torque"][1])),
+    ("solver", "", 7, lambda r, m: r.scenario.method),
+    ("RHS", "calls", 7, lambda r, m: str(r.nfev)),
+    ("wall", "[s]", 6, lambda r, m: f"{r.wall_time:.2f}"),
+)
+
+
+def _torque(value):
+    return f"{value:.4g}" if value < 1e5 else f"{value:.2e}"
+
+
+def table_header():
+    """The two heading lines of the summary table."""
+    return "\n".join("".join(_cell(column[line], column[2], i)
+                             for i, column in enumerate(_TABLE)).rstrip()
+                     for line in (0, 1))
+
+
+def table_row(result):
+    """One line of the summary table for `result`."""
+    metrics = result.metrics()
+    line = "".join(_cell(show(result, metrics), width, i)
+                   for i, (_, _, width, show) in enumerate(_TABLE))
+    if result.diverged:
+        line += f"  diverged at t = {result.diverged_at:.3g} s"
+    return line
+
+
+def _cell(text, width, index):
+    return f"{text:<{width}}" if index == 0 else f"{text:>{width}}"
+
+
+def comparison_rows(results):
+    """``comparison.csv`` as a list of dicts, one per law."""
+    rows = []
+    for result in results:
+        m = result.metrics()
+        rows.append({
+            "law": result.law.name, "max_error": m["max_error"],
+            "max_error_last_half": m["max_error_last_half"],
+            "rms_error": m["rms_error"], "final_error": m["final_error"],
+            "peak_torque1": m["peak_torque"][0], "peak_torque2": m["peak_torque"][1],
+            "method": result.scenario.method, "rtol": result.scenario.rtol,
+            "atol": result.scenario.atol, "nfev": result.nfev,
+            "wall_time": round(result.wall_time, 4),
+            "diverged_at": "" if result.diverged_at is None else result.diverged_at,
+        })
+    return rows
+
+
+def write_comparison_csv(results, path):
+    """Write the summary table of `results` to `path` (atomically)."""
+    with atomic_writer(path, newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=COMPARISON_COLUMNS)
+        writer.writeheader()
+        writer.writerows(comparison_rows(results))
+    return Path(path)
+
+
+# -- one run -----------------------------------------------------------------------
+
+class _Console:
+    """Where the command line talks: stdout for results, stderr for the rest."""
+
+    def __init__(self, prog, quiet):
+        self.prog, self.quiet = prog, quiet
+
+    def say(self, text=""):
+        if not self.quiet:
+            print(text, flush=True)
+
+    def warn(self, text):
+        if not self.quiet:
+            print(f"{self.prog}: warning: {text}", file=sys.stderr, flush=True)
+
+    def error(self, text):
+        print(f"{self.prog}: error: {text}", file=sys.stderr, flush=True)
+
+
+def _laws(args):
+    """The laws to run: ``--law``, else those of a run.json given to --model."""
+    if args.law is None:
+        recorded = cli.recorded_laws(args.model) if args.model else None
+        if recorded:
+            return [get_law(name) for name in recorded]
+        args.law = "all"
+    return cli.laws_from_args(args)
+
+
+def _check_options(args):
+    if not str(args.out).strip():
+        raise cli.UsageError("--out needs a folder name (it was empty)")
+    if args.show and args.no_plots:
+        raise cli.UsageError("--show needs the figures; do not combine it with --no-plots")
+
+
+def _use_backend(show):
+    """Choose the matplotlib backend before pyplot is imported.
+
+    Headless (Agg) unless windows were asked for.  Returns True if figures
+    cannot be shown in windows.
+    """
+    import matplotlib
+
+    if not show:
+        matplotlib.use("Agg")
+        return True
+    import matplotlib.pyplot as plt
+
+    plt.rcParams["figure.max_open_warning"] = 0
+    return plt.get_backend().lower() in _FILE_ONLY_BACKENDS
+
+
+_FILE_ONLY_BACKENDS = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
+
+
+def _write_law_files(result, out, args):
+    """Every file of one law's run; returns the paths written."""
+    name = result.law.name
+    paths = [out / f"{name}.csv"]
+    result.to_csv(paths[0])
+    if not args.no_plots:
+        import matplotlib.pyplot as plt
+
+        from . import plots
+
+        for suffix, figure in plots.FIGURES.items():
+            fig = figure(result, log=True) if suffix == "errors" and args.log_errors \
+                else figure(result)
+            path = out / f"{name}_{suffix}.{args.format}"
+            plots.save_figure(fig, path, format=args.format)
+            paths.append(path)
+            if not args.show:
+                plt.close(fig)
+    if args.animate:
+        from .animation import save_arm_gif
+
+        path = out / f"{name}_arm.gif"
+        save_arm_gif(result, path)
+        paths.append(path)
+    return paths
+
+
+def _write_comparison(results, out, args):
+    paths = [write_comparison_csv(results, out / "comparison.csv")]
+    if not args.no_plots:
+        import matplotlib.pyplot as plt
+
+        from . import plots
+
+        fig = plots.comparison_errors_figure(results, log=args.log_errors)
+        path = out / f"comparison_errors.{args.format}"
+        plots.save_figure(fig, path, format=args.format)
+        paths.append(path)
+        if not args.show:
+            plt.close(fig)
+    return paths
+
+
+def _describe(scenario, args, laws):
+    """Two lines: what is simulated, and where the results go."""
+    source = args.model or "built-in Lewis Example 3.4-1"
+    names = ", ".join(law.name for law in laws)
+    return (f"scenario: {source}; Kp = {scenario.kp:g}, Kv = {scenario.kv:g}, "
+            f"Ki = {scenario.ki:g}; tf = {scenario.tf:g} s, {scenario.samples} samples\n"
+            f"solver: {scenario.method}, rtol {scenario.rtol:g}, atol {scenario.atol:g}; "
+            f"law{'s' if len(laws) > 1 else ''} {names}; results in {args.out}")
+
+
+def _record(out, scenario, laws, command, results=None, failed=None, files=None):
+    extra = {"status": "running"}
+    if results is not None:
+        extra = {
+            "status": "ok" if not failed and not any(r.diverged for r in results)
+            else "failed",
+            "results": comparison_rows(results),
+            "failed": failed or [],
+            "files": sorted(str(p.name) for p in files or []),
+        }
+    return cli.write_run_record(out, scenario, laws, command, extra=extra)
+
+
+def run_command(args, parser, argv):
+    """The body of the command: validate, simulate, print, write.
+
+    Every check of the input happens before the output folder is created,
+    so a usage error writes nothing.
+    """
+    console = _Console(parser.prog, args.quiet)
+    laws = _laws(args)
+    scenario = cli.scenario_from_args(args)
+    _check_options(args)
+    for law in laws:
+        for note in cli.stability_warnings(law, scenario):
+            console.warn(note)
+    out = cli.prepare_output_dir(args.out)
+    command = parser.prog.split() + list(sys.argv[1:] if argv is None else argv)
+    _record(out, scenario, laws, command)
+    headless = _use_backend(args.show) if not args.no_plots or args.animate else True
+
+    started = time.perf_counter()
+    console.say(_describe(scenario, args, laws))
+    console.say(table_header())
+    results, failed, files = [], [], []
     for law in laws:
         try:
             result = simulation.simulate(law, scenario)
         except SimulationError as err:
-            print(f"error: {err}", file=sys.stderr)
-            status = 1
+            console.error(str(err))
+            failed.append(law.name)
             continue
-        m = result.metrics()
-        print(f"{law.name:<12}{m['max_error']:>15.3e}{m['max_error_last_half']:>12.3e}"
-              f"{m['final_error']:>12.3e}{result.nfev:>11d}{result.wall_time:>10.2f}")
+        except (ArithmeticError, ValueError) as err:
+            # Numbers the solver cannot take (e.g. an initial state near
+            # overflow) end the run of this law, not the program.
+            console.error(f"law {law.name}: the simulation failed: {err}")
+            failed.append(law.name)
+            continue
+        if len(result.t) == 0:
+            console.error(f"law {law.name} diverged at t = 0 s, before the first "
+                          "sample: nothing to write")
+            failed.append(law.name)
+            continue
+        results.append(result)
+        console.say(table_row(result))
+        files += _write_law_files(result, out, args)
         if result.diverged:
-            print(f"error: law {law.name} diverged at t = {result.diverged_at:.3f} s",
-                  file=sys.stderr)
-            status = 1
-    return status
+            console.error(
+                f"law {law.name} diverged at t = {result.diverged_at:.4g} s "
+                f"(a state passed {simulation.DIVERGENCE_LIMIT:g} rad or rad/s); "
+                f"the run up to then is in {out}{os.sep}")
+    if len(laws) > 1 and results:
+        files += _write_comparison(results, out, args)
+    files.append(_record(out, scenario, laws, command, results, failed, files))
+    console.say(f"wrote {len(files)} file{'s' if len(files) != 1 else ''} to {out}{os.sep} in "
+                f"{time.perf_counter() - started:.1f} s")
+    if args.show and not args.no_plots:
+        if headless:
+            console.warn("--show: no interactive display here; the figures are "
+                         "only written")
+        else:
+            import matplotlib.pyplot as plt
+
+            plt.show()
+    diverged = any(r.diverged for r in results)
+    return cli.EXIT_FAILED if failed or diverged else cli.EXIT_OK
+
+
+def main(argv=None):
+    """Run the command line with `argv` (default ``sys.argv[1:]``).
+
+    Returns the exit status (0, 1, 2 or 130) instead of raising
+    :class:`SystemExit`, so it can be called from Python and tests.
+    """
+    parser = build_parser()
+    parsed = []
+
+    def body(args):
+        parsed.append(args)
+        return run_command(args, parser, argv)
+
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            # A student's terminal gets one-line messages, not Python
+            # warnings with file names; the solver's own advice is kept.
+            warnings.simplefilter("always")
+            status = cli.run(parser, body, argv)
+        if not (parsed and parsed[0].quiet):
+            _report_solver_warnings(parser.prog, caught)
+        return status
+    except SystemExit as exit:  # argparse: --help, or a usage error
+        return exit.code if isinstance(exit.code, int) else cli.EXIT_USAGE
+    except BrokenPipeError:  # stdout closed early, e.g. piped into `head`
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return cli.EXIT_OK
+
+
+def _report_solver_warnings(prog, caught):
+    """Print scipy's warnings (e.g. a tolerance raised) as one line each."""
+    seen = set()
+    for warning in caught:
+        text = str(warning.message).strip().splitlines()
+        if not text or "scipy" not in str(warning.filename) or text[0] in seen:
+            continue
+        seen.add(text[0])
+        print(f"{prog}: warning: solver: {text[0]}", file=sys.stderr)
 
 
 class _CallableModule(types.ModuleType):
