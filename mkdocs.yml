@@ -48,6 +48,8 @@ plugins:
       handlers:
         python:
           options:
+            extensions:
+              - docs/griffe_sphinx_roles.py
             docstring_style: numpy
             show_source: false
             show_root_heading: true

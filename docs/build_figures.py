@@ -102,32 +102,33 @@ def analysis_report():
     import twolink_ctl as tc
     from twolink_ctl import analysis
 
-    lines = ["Closed-loop poles (Lewis Example 3.4-1, Kp = 100, Kv = 20, Ki = 500)",
+    lines = ["Closed-loop poles, Lewis Example 3.4-1 (Kp = 100, Kv = 20, Ki = 500)",
              "",
-             f"{'law':<12}{'at rest, q = (0, 0)':<44}{'along the trajectory (50 frozen times)'}",
-             f"{'':<12}{'poles [1/s]':<44}{'worst Re [1/s]':>16}{'min damping':>13}  verdict"]
+             f"{'':<11}{'at rest, q = (0, 0)':<39}{'frozen along the trajectory'}",
+             f"{'law':<11}{'poles [1/s]':<39}{'worst Re':>9}{'damping':>9}  verdict"]
     for law in tc.LAWS:
         rest = analysis.rest_analysis(law)
         along = analysis.frozen_time_analysis(law)
-        text = _pole_list(rest.poles[0])
-        lines.append(f"{law:<12}{text:<44}{along.max_real_part:>16.4f}"
-                     f"{along.min_damping:>13.4f}  {along.verdict}")
-    lines += ["", "Loop margins at the joint torques, at rest q = (0, 0), loop-at-a-time",
-              "", f"{'law':<12}{'joint':>6}{'gain margin':>14}{'phase margin':>15}"
-              f"{'w_gc [rad/s]':>14}{'w_pc [rad/s]':>14}{'disk margin':>13}"]
+        lines.append(f"{law:<11}{_pole_list(rest.poles[0]):<39}{along.max_real_part:>9.4f}"
+                     f"{along.min_damping:>9.4f}  {along.verdict}")
+    lines += ["", "Loop margins at the joint torques, at rest q = (0, 0), one loop at a time",
+              "", f"{'law':<11}{'joint':>5}{'gain m.':>9}{'phase m.':>11}"
+              f"{'w_gc':>8}{'w_pc':>8}{'disk m.':>9}",
+              f"{'':<11}{'':>5}{'':>9}{'[deg]':>11}{'[rad/s]':>8}{'[rad/s]':>8}"]
     for law in tc.LAWS:
         margins = analysis.loop_margins(law)
         for j, m in enumerate(margins.joints):
-            disk = f"{margins.disk_margin:>13.4f}" if j == 0 else ""
+            disk = f"{margins.disk_margin:>9.4f}" if j == 0 else ""
             crossover = "none" if np.isnan(m.phase_crossover_rad_s) else \
                 f"{m.phase_crossover_rad_s:.4g}"
-            lines.append(f"{law if j == 0 else '':<12}{j + 1:>6}{m.gain_margin:>14.4g}"
-                         f"{m.phase_margin_deg:>13.2f} deg{m.gain_crossover_rad_s:>11.4g}"
-                         f"{crossover:>14}{disk}")
+            lines.append(f"{law if j == 0 else '':<11}{j + 1:>5}{m.gain_margin:>9.4g}"
+                         f"{m.phase_margin_deg:>11.2f}{m.gain_crossover_rad_s:>8.4g}"
+                         f"{crossover:>8}{disk}")
     limit = analysis.ki_limit_routh_hurwitz(100, 20)
-    lines += ["", f"PID: Ki limit by Routh-Hurwitz Kp Kv = {limit:g}; by the linearised "
-              f"diagram {analysis.ki_limit_linearized():.6f};",
-              f"     lower gain margin at rest Ki / (Kp Kv) = {500 / limit:g}"]
+    lines += ["", "PID, the Ki limit:",
+              f"  Routh-Hurwitz, Kp Kv          {limit:g}",
+              f"  linearised diagram, bisection {analysis.ki_limit_linearized():.6f}",
+              f"  lower gain margin at rest, Ki / (Kp Kv) = {500 / limit:g}"]
     (GENERATED / "analysis.txt").write_text("\n".join(lines) + "\n")
 
 
@@ -147,10 +148,10 @@ def _pole_list(poles, digits=4):
     parts = []
     for (re, im), count in sorted(groups.items()):
         if im == 0:
-            parts.append(f"{re:g}" + (f" (x{count})" if count > 1 else ""))
+            parts.append(f"{re:.4g}" + (f" (x{count})" if count > 1 else ""))
         else:
             pairs = count // 2
-            parts.append(f"{re:g} +/- {im:g}j" + (f" (x{pairs})" if pairs > 1 else ""))
+            parts.append(f"{re:.4g} +/- {im:.4g}j" + (f" (x{pairs})" if pairs > 1 else ""))
     return ", ".join(parts)
 
 

@@ -9,6 +9,7 @@ with :func:`save`.
 from __future__ import annotations
 
 import argparse
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -75,7 +76,9 @@ def save_run_figures(result, args, names=None):
 
 def finish(args):
     """List what was written, and open the windows if ``--show``."""
-    print(f"\nfigures in {args.out}/: {', '.join(args.written)}")
+    print(f"\nfiles written to {args.out}/:")
+    print(textwrap.fill(", ".join(args.written), width=78, initial_indent="  ",
+                        subsequent_indent="  "))
     if args.show:
         import matplotlib.pyplot as plt
         plt.show()

@@ -92,8 +92,7 @@ def simulate(system):
 rebuilt = simulate(closed_loop(controller(law3_output)))
 library = tc.simulate("pd-gravity", scenario)
 check = np.abs(rebuilt.outputs[2:4] - library.e).max()
-print(f"law 3 rebuilt by hand vs tc.simulate('pd-gravity'): max |difference in e| = "
-      f"{check:.2e} rad")
+print(f"law 3 rebuilt by hand: max |e - e of tc.simulate('pd-gravity')| = {check:.2e} rad")
 
 # 4. The new law.
 system = closed_loop(controller(pd_gravity_output))

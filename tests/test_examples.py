@@ -167,8 +167,8 @@ def test_pid_limit_three_ways(runs):
 
 def test_block_diagram_rebuilds_law_3_and_draws_itself(runs):
     text, out = runs["block_diagram"]
-    check, = numbers(r"vs tc.simulate\('pd-gravity'\): max \|difference in e\| = NUMBERS rad",
-                     text)
+    check, = numbers(r"law 3 rebuilt by hand: max \|e - e of tc.simulate\('pd-gravity'\)\| = "
+                     r"NUMBERS rad", text)
     assert check < 1e-12
     own = numbers(r"PD \+ gravity \(no M\(q\)\): +NUMBERS rad", text)
     law3 = numbers(r"law 3, M\(q\)\(Kv de \+ Kp e\) \+ G: NUMBERS rad", text)
