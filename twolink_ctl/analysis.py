@@ -1176,7 +1176,8 @@ def _verdict(analysis):
     where = []
     rest_bad = rest.offending_poles()
     if rest_bad:
-        where.append(f"at rest, poles {format_poles(rest_bad[0][1])}")
+        on_axis = " on the imaginary axis" if rest.verdict == "marginally stable" else ""
+        where.append(f"at rest, poles{on_axis} {format_poles(rest_bad[0][1])}")
     along_bad = along.offending_poles()
     if along_bad:
         k = along.worst_index

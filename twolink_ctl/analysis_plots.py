@@ -45,9 +45,9 @@ def _title(analysis, what):
 
 def _zoom_window(poles, centre, fraction=0.25):
     """Limits of a square window round `centre` holding the poles near it."""
-    radius = fraction * max(abs(centre), 1e-9)
-    near = poles[np.abs(poles - centre) < radius]
-    half = max(float(np.ptp(near.real)), float(np.ptp(near.imag)), 2e-3 * abs(centre)) * 0.6
+    scale = max(abs(centre), 1e-3 * float(np.abs(poles).max()), 1e-9)
+    near = poles[np.abs(poles - centre) <= fraction * scale]
+    half = max(float(np.ptp(near.real)), float(np.ptp(near.imag)), 2e-3 * scale) * 0.6
     mid = complex(float(near.real.mean()), float(near.imag.mean()))
     return (mid.real - half, mid.real + half), (mid.imag - half, mid.imag + half)
 

@@ -19,6 +19,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from . import analysis, cli
@@ -237,13 +238,29 @@ def main(argv=None):
     """
     parser = build_parser()
     try:
-        return cli.run(parser, lambda args: run_command(args, parser, argv), argv)
+        with warnings.catch_warnings(record=True) as caught:
+            # A terminal gets one-line messages, not Python warnings with
+            # file names and source lines.
+            warnings.simplefilter("always")
+            status = cli.run(parser, lambda args: run_command(args, parser, argv), argv)
+        _report_warnings(parser.prog, caught)
+        return status
     except SystemExit as exit:  # argparse: --help, or a usage error
         return exit.code if isinstance(exit.code, int) else cli.EXIT_USAGE
     except BrokenPipeError:  # stdout closed early, e.g. piped into `head`
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return cli.EXIT_OK
+
+
+def _report_warnings(prog, caught):
+    """Print each distinct warning once, on one line."""
+    seen = set()
+    for warning in caught:
+        lines = str(warning.message).strip().splitlines()
+        if lines and lines[0] not in seen:
+            seen.add(lines[0])
+            print(f"{prog}: warning: {lines[0]}", file=sys.stderr)
 
 
 if __name__ == "__main__":
