@@ -383,3 +383,10 @@ def test_figures_have_the_expected_structure(pid_report, tmp_path):
         f"pid_{name}.png" for name in analysis_plots.FIGURE_NAMES)
     assert all(p.stat().st_size > 10_000 for p in paths)
     assert not list(tmp_path.glob(".*part"))
+
+
+def test_pole_map_zoom_is_a_real_window_when_the_dominant_pole_is_at_the_origin():
+    from twolink_ctl.analysis_plots import _zoom_window
+
+    (x0, x1), (y0, y1) = _zoom_window(np.array([0.0, -2 + 1j, -2 - 1j]), 0.0)
+    assert x1 > x0 and y1 > y0

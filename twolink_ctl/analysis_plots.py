@@ -86,13 +86,21 @@ def pole_map(analysis):
     hi = max(float(poles.real.max()), float(rest_poles.real.max()), 0.0)
     pad = 0.08 * (hi - lo if hi > lo else 1.0)
     whole.set_xlim(lo - pad, hi + pad)
+    # Symmetric, and never so tight that round-off in the imaginary parts
+    # of a repeated real pole (~1e-5) looks like structure.
+    height = max(1.15 * float(np.abs(np.concatenate([poles, rest_poles]).imag).max()),
+                 0.3 * (hi - lo + 2 * pad))
+    whole.set_ylim(-height, height)
+    zoom.ticklabel_format(useOffset=False)
     whole.legend(loc="best", fontsize="small")
     whole.set_title("all poles")
     (x0, x1), (y0, y1) = _zoom_window(np.concatenate([poles, rest_poles]), dominant)
     zoom.set_xlim(x0, x1)
     zoom.set_ylim(y0, y1)
-    zoom.set_title(f"zoom on the dominant pole near {dominant.real:.4g}"
-                   f"{dominant.imag:+.4g}j")
+    shown = f"{dominant.real:.4g}"
+    if abs(dominant.imag) > 1e-4 * abs(dominant):
+        shown += f" {'+' if dominant.imag > 0 else '-'} {abs(dominant.imag):.4g}j"
+    zoom.set_title(f"zoom on the dominant pole near {shown}")
     fig.colorbar(cloud, ax=zoom, label="time $t_k$ [s]")
     fig.suptitle(_title(analysis, f"closed-loop poles, frozen time and at rest "
                                   f"({along.verdict})"))
