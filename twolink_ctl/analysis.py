@@ -1102,9 +1102,12 @@ class LawAnalysis:
                                   for m in self.margins_at]
         return data
 
-    def to_markdown(self):
-        """The report as Markdown, tables and a verdict line."""
-        return markdown_report(self)
+    def to_markdown(self, figures=()):
+        """The report as Markdown, tables and a verdict line.
+
+        `figures` are file names (relative to the report) shown at the end.
+        """
+        return markdown_report(self, figures=figures)
 
 
 def analyze(law, scenario=None, times=None, at=(), simulation=False, simulation_tf=10.0):
@@ -1296,10 +1299,11 @@ def _rest_section(analysis):
     expected = np.poly(textbook).real
     agreement = float(np.max(np.abs(measured - expected) / np.maximum(np.abs(expected), 1e-300)))
     text = [
-        f"## Closed-loop poles at rest",
+        "## Closed-loop poles at rest",
         "",
         f"Linearised at {rest.points[0].label}, zero velocity, constant reference: "
-        f"**{rest.verdict}**.",
+        f"**{rest.verdict}**; worst real part {rest.max_real_part:.6g} 1/s, smallest "
+        f"damping ratio {rest.min_damping:.4g}.",
         "",
         _table(["pole [1/s]", "multiplicity", "damping ratio", "natural frequency [rad/s]"], rows),
         "",
@@ -1344,7 +1348,7 @@ def _trajectory_section(analysis, rows_wanted=10):
         "follow the reference exactly: the linearisation is taken at the desired "
         "state, which the real motion only approaches.")
     return "\n".join([
-        f"## Frozen-time poles along the reference",
+        "## Frozen-time poles along the reference",
         "",
         f"{len(times)} times over one cycle of the reference (0 <= t < {period:g} s), "
         "linearised at the desired state q = q_d(t), dq = dq_d(t), eps = 0, with the "
@@ -1514,7 +1518,16 @@ phase changes, not large errors or model mismatch. The simulation is the
 check."""
 
 
-def markdown_report(analysis, explain=True):
+_FIGURE_CAPTIONS = {
+    "poles": "Closed-loop poles at every frozen time (colour: time) and at rest (circles).",
+    "bode": "Bode plot of each joint's loop at the rest point, margins marked.",
+    "nyquist": "Nyquist plot of each joint's loop at the rest point.",
+    "margins": "Loop margins at each frozen time along the reference.",
+    "ki_sweep": "Worst real part of the poles against Ki, with the Routh-Hurwitz limit.",
+}
+
+
+def markdown_report(analysis, explain=True, figures=()):
     """The Markdown text of :meth:`LawAnalysis.to_markdown`.
 
     Parameters
@@ -1522,6 +1535,8 @@ def markdown_report(analysis, explain=True):
     analysis : LawAnalysis
     explain : bool
         Include the paragraph on what frozen-time analysis proves.
+    figures : sequence of str
+        File names of the figures, shown at the end with a caption.
     """
     law, s = analysis.law, analysis.scenario
     model = "exact (the controller's model is the arm)" if s.model is None or \
@@ -1553,4 +1568,10 @@ def markdown_report(analysis, explain=True):
         parts += ["", _ki_section(analysis)]
     if explain:
         parts += ["", _LIMITS_OF_THE_METHOD]
+    if figures:
+        parts += ["", "## Figures"]
+        for name in figures:
+            kind = str(name).rsplit(".", 1)[0].removeprefix(f"{law.name}_")
+            caption = _FIGURE_CAPTIONS.get(kind, kind)
+            parts += ["", f"![{caption}]({name})", "", f"*{caption}*"]
     return "\n".join(parts) + "\n"

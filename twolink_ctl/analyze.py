@@ -174,8 +174,11 @@ def report_text(result):
 
 # -- what is written -------------------------------------------------------------
 
-def write_reports(result, out):
-    """``LAW_analysis.json`` and ``LAW_analysis.md``, each written atomically."""
+def write_reports(result, out, figures=()):
+    """``LAW_analysis.json`` and ``LAW_analysis.md``, each written atomically.
+
+    `figures` (paths in `out`) are shown at the end of the Markdown report.
+    """
     name = result.law.name
     json_path, md_path = out / f"{name}_analysis.json", out / f"{name}_analysis.md"
     # allow_nan=False: a NaN or infinity that escaped json_number is a bug
@@ -184,7 +187,7 @@ def write_reports(result, out):
     with atomic_writer(json_path) as stream:
         stream.write(text + "\n")
     with atomic_writer(md_path) as stream:
-        stream.write(result.to_markdown())
+        stream.write(result.to_markdown(figures=[Path(f).name for f in figures]))
     return [json_path, md_path]
 
 
@@ -214,9 +217,9 @@ def run_command(args, parser, argv):
         result = analysis.analyze(law, scenario, times=args.times, at=at,
                                   simulation=args.simulation_check and law.integral_action,
                                   simulation_tf=scenario.tf)
-        files += write_reports(result, out)
-        if not args.no_plots:
-            files += analysis_plots.save_figures(result, out, fmt=args.format)
+        figures = [] if args.no_plots else \
+            analysis_plots.save_figures(result, out, fmt=args.format)
+        files += write_reports(result, out, figures) + figures
         verdicts[law.name] = {"stable": bool(result.stable), "verdict": result.verdict}
         say(report_text(result))
         say()
