@@ -155,7 +155,11 @@ def nyquist_figure(analysis):
     margins = analysis.margins
     loops = margins.joint_loops()
     fig, (whole, near) = plt.subplots(1, 2, figsize=(11, 5), layout="constrained")
-    for ax, limit in ((whole, None), (near, 3.0)):
+    # The zoom holds the unit circle and every phase crossover, -1/gm.
+    crossings = [1 / m.gain_margin for m in margins.joints
+                 if math.isfinite(m.gain_margin) and m.gain_margin > 0]
+    zoom = min(max([3.0] + [1.25 * c for c in crossings]), 12.0)
+    for ax, limit in ((whole, None), (near, zoom)):
         with np.errstate(all="ignore"), warnings.catch_warnings():
             # python-control warns when it indents the contour round the
             # integrators of L; those poles are known and expected here.
@@ -174,7 +178,13 @@ def nyquist_figure(analysis):
             ax.set_ylim(-limit, limit)
             ax.set_aspect("equal")
             ax.add_patch(plt.Circle((0, 0), 1.0, fill=False, color="0.6", linestyle=":"))
-            ax.set_title("zoom: the critical point -1 and the unit circle")
+            for j, m in enumerate(margins.joints):
+                if math.isfinite(m.gain_margin) and 0 < 1 / m.gain_margin < limit:
+                    ax.plot([-1 / m.gain_margin], [0], marker="o", color=_JOINT_STYLE[j]["color"],
+                            markersize=7 - 2 * j, linestyle="none",
+                            label=f"joint {j + 1} crosses at -1/gm = {-1 / m.gain_margin:.3g}")
+            ax.legend(loc="upper right", fontsize="small")
+            ax.set_title("zoom: the critical point -1, the unit circle, the crossings")
         else:
             ax.set_title("whole contour (joint 1 dashed: w < 0; outer arcs scaled down)")
     fig.suptitle(_title(analysis, f"Nyquist plot of each joint's loop, {margins.point.label}"))
