@@ -78,7 +78,7 @@ def finish(args):
     """List what was written, and open the windows if ``--show``."""
     print(f"\nfiles written to {args.out}/:")
     print(textwrap.fill(", ".join(args.written), width=78, initial_indent="  ",
-                        subsequent_indent="  "))
+                        subsequent_indent="  ", break_on_hyphens=False))
     if args.show:
         import matplotlib.pyplot as plt
         plt.show()

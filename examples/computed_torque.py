@@ -60,8 +60,7 @@ print(f"solver: {result.scenario.method}, rtol = {result.scenario.rtol:g}, "
 #    integration error is far larger than the physics it is meant to show.
 loose = tc.simulate("ct", tf=args.tf, **tc.SEED_SOLVER)
 loose_deviation = np.abs(loose.e - closed_form).max()
-print(f"with the seed's solver (RK23, rtol = 1e-3): max |e - closed form| = "
-      f"{loose_deviation:.3e} rad")
+print(f"with the seed's ode23 settings: max |e - closed form| = {loose_deviation:.3e} rad")
 
 # 5. Figures: the seed's seven (and a summary page), then the comparison.
 _common.save_run_figures(result, args)

@@ -53,8 +53,7 @@ for law, run in (("ct", exact), ("ct-gravity", no_coriolis)):
 print(f"neglected torque: max |V(q, dq)| per joint = {pair(np.abs(coriolis).max(axis=1), 'N m')}")
 print(f"for scale, peak |tau| per joint = {pair(np.abs(no_coriolis.tau).max(axis=1), 'N m', '.2f')}")
 print(f"its acceleration: max |M^-1 V| per joint = {pair(np.abs(drive).max(axis=1), 'rad/s^2')}")
-print(f"error difference: max |e(ct-gravity) - e(ct)| per joint = "
-      f"{pair(np.abs(difference).max(axis=1), 'rad')}")
+print(f"max |e(ct-gravity) - e(ct)| per joint: {pair(np.abs(difference).max(axis=1), 'rad')}")
 # The filter's impulse response t exp(-10 t) is never negative, so its peak
 # gain on any signal is its DC gain 1/Kp: a bound that needs no simulation.
 print(f"bound: max |M^-1 V| / Kp per joint = {pair(np.abs(drive).max(axis=1) / kp, 'rad')}")

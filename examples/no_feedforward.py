@@ -44,8 +44,8 @@ error_filter = ct.tf([1.0], [1.0, kv, kp])
 response = complex(error_filter(1j * w))           # 1/(Kp - w^2 + j Kv w)
 predicted = amplitude * w**2 * abs(response)
 print(f"law pd-gravity: {result.law.formula}")
-print(f"reference: A = {pair(amplitude, 'rad', 'g')}, w = pi/P = {w:.6f} rad/s, "
-      f"|ddq_d| = A w^2 = {pair(amplitude * w**2, 'rad/s^2', '.6f')}")
+print(f"reference: A = {pair(amplitude, 'rad', 'g')}, w = pi/P = {w:.6f} rad/s,")
+print(f"   |ddq_d| = A w^2 = {pair(amplitude * w**2, 'rad/s^2', '.6f')}")
 print(f"|1/(Kp - w^2 + j Kv w)| = {abs(response):.6e} s^2, "
       f"phase {np.degrees(np.angle(response)):.2f} deg")
 
@@ -59,8 +59,9 @@ if cycles < 1:
 window = t >= args.tf - cycles * cycle
 simulated = (result.e[:, window].max(axis=1) - result.e[:, window].min(axis=1)) / 2
 print(f"steady error amplitude, predicted: {pair(predicted, 'rad', '.6e')}")
-print(f"steady error amplitude, simulated: {pair(simulated, 'rad', '.6e')} "
-      f"(over the last {cycles} cycles, t >= {args.tf - cycles * cycle:g} s)")
+print(f"steady error amplitude, simulated: {pair(simulated, 'rad', '.6e')}")
+print(f"   (half the peak-to-peak error over the last {cycles} cycles, "
+      f"t >= {args.tf - cycles * cycle:g} s)")
 print(f"relative difference (simulated - predicted) / predicted: "
       f"{pair((simulated - predicted) / predicted, '', '+.3%')}")
 
@@ -71,8 +72,8 @@ inertia = np.moveaxis(tc.mass_matrix(result.q, arm), -1, 0)
 coriolis = tc.coriolis_vector(result.q, result.dq, arm)
 drive = np.linalg.solve(inertia, coriolis.T[..., None])[..., 0].T
 bound = np.abs(drive[:, window]).max(axis=1) / kp
-print(f"|simulated - predicted| = {pair(np.abs(simulated - predicted), 'rad')}, "
-      f"bound max |M^-1 V| / Kp = {pair(bound, 'rad')}")
+print(f"|simulated - predicted| = {pair(np.abs(simulated - predicted), 'rad')}")
+print(f"bound max |M^-1 V| / Kp = {pair(bound, 'rad')}")
 
 # The steady sinusoid the prediction describes: ddq_d through the filter.
 _, _, ddq_d = scenario.trajectory.desired(t)
@@ -87,7 +88,7 @@ coriolis_part = np.array([ct.forced_response(error_filter, t, drive[j]).outputs
                           for j in range(2)])
 full = free + coriolis_part + np.array(
     [ct.forced_response(error_filter, t, ddq_d[j]).outputs for j in range(2)])
-print(f"with M^-1 V included, max |e - linear solution| over the run = "
+print(f"with M^-1 V in the forcing, max |e - linear solution|: "
       f"{pair(np.abs(result.e - full).max(axis=1), 'rad')}")
 
 # 5. Figures: the seed's seven for law 3, then the prediction.

@@ -39,7 +39,8 @@ kp, kv, ki = scenario.kp, scenario.kv, scenario.ki
 #    s^3 + Kv s^2 + Kp s + Ki is 1, Kv, (Kv Kp - Ki)/Kv, Ki: no sign change,
 #    hence no root in the right half-plane, iff 0 < Ki < Kp Kv.
 limit = analysis.ki_limit_routh_hurwitz(kp, kv)
-print(f"law pid: {tc.get_law('pid').formula}, Kp = {kp:g}, Kv = {kv:g}, Ki = {ki:g}")
+print(f"law pid: {tc.get_law('pid').formula}")
+print(f"gains: Kp = {kp:g} 1/s^2, Kv = {kv:g} 1/s, Ki = {ki:g} 1/s^3")
 print(f"Routh array, first column: 1, {kv:g}, (Kv Kp - Ki)/Kv = {(kv * kp - ki) / kv:g}, {ki:g}")
 print(f"1. Routh-Hurwitz: stable iff 0 < Ki < Kp Kv = {limit:g} 1/s^3")
 
@@ -48,15 +49,23 @@ print(f"1. Routh-Hurwitz: stable iff 0 < Ki < Kp Kv = {limit:g} 1/s^3")
 #    (one set per joint); bisection finds where the worst one crosses zero.
 rest = analysis.rest_analysis("pid", scenario)
 cubic = np.roots([1.0, kv, kp, ki])
-print(f"poles at rest, linearised diagram: "
-      f"{', '.join(f'{p:.4f}' for p in np.unique(np.round(rest.poles[0], 9)))}")
-print(f"roots of s^3 + Kv s^2 + Kp s + Ki:  {', '.join(f'{p:.4f}' for p in np.sort_complex(cubic))}")
+
+
+
+def poles_text(poles):
+    """``-15.652, -2.174 +/- 5.217j``: each pole once, conjugate pairs together."""
+    shown = sorted({(round(p.real, 3), round(abs(p.imag), 3)) for p in poles})
+    return ", ".join(f"{re:g}" if im == 0 else f"{re:g} +/- {im:g}j" for re, im in shown)
+
+
+print(f"poles at rest, linearised diagram: {poles_text(rest.poles[0])} 1/s (each twice)")
+print(f"roots of s^3 + Kv s^2 + Kp s + Ki: {poles_text(cubic)} 1/s")
 linearized = analysis.ki_limit_linearized(scenario)
-print(f"2. linearisation: worst real part crosses zero at Ki = {linearized:.6f} 1/s^3 "
-      f"(relative difference from Kp Kv: {abs(linearized - limit) / limit:.1e})")
+print(f"2. linearisation: worst real part crosses zero at Ki = {linearized:.6f} 1/s^3")
+print(f"   relative difference from Kp Kv: {abs(linearized - limit) / limit:.1e}")
 along = analysis.frozen_time_analysis("pid", scenario)
-print(f"   along the trajectory ({along.times.size} frozen times): worst real part "
-      f"{along.max_real_part:.4f} 1/s, verdict: {along.verdict}")
+print(f"   along the trajectory, {along.times.size} frozen times: worst real part "
+      f"{along.max_real_part:.4f} 1/s,\n   verdict: {along.verdict}")
 sweep = analysis.ki_sweep(scenario)
 
 # 3. Simulation of the nonlinear arm.  First at rest (q_d = 0, small initial
@@ -74,8 +83,8 @@ for factor in (0.9, 1.1):
     rate = np.polyfit(run.t[peaks], np.log(np.abs(run.e[0, peaks])), 1)[0]
     worst = np.roots([1.0, kv, kp, factor * limit]).real.max()
     growth[factor] = (rate, worst)
-    print(f"   at rest, Ki = {factor:g} Kp Kv = {factor * limit:g}: envelope of e1 "
-          f"grows at {rate:+.5f} 1/s, worst pole real part {worst:+.5f} 1/s")
+    print(f"   at rest, Ki = {factor:g} Kp Kv = {factor * limit:g}: e1's envelope grows "
+          f"at {rate:+.5f} 1/s,\n      the worst pole's real part is {worst:+.5f} 1/s")
 #    Then on Lewis's trajectory, with the library's check (max |e| over the
 #    last quarter of the run divided by that over the first quarter).
 checks = analysis.simulation_check(scenario, limit, factors=(0.9, 1.1), tf=args.tf)
@@ -104,7 +113,8 @@ def settling_time(k):
 
 cycle = scenario.trajectory.cycle_time
 simulated_points, runs = [], {}
-print("steady error amplitude with integral action (whole cycles after the transient):")
+print("steady error amplitude per joint [rad] (whole cycles after the transient):")
+print(f"   {'Ki':>5}  {'predicted':<22}  {'simulated':<22}  window")
 for k in (0.0, 250.0, 500.0):
     runs[k] = run = tc.simulate("pid", scenario, ki=k, tf=args.tf)
     cycles = int((args.tf - settling_time(k)) // cycle)
@@ -113,8 +123,8 @@ for k in (0.0, 250.0, 500.0):
     window = run.t >= args.tf - cycles * cycle
     measured = (run.e[:, window].max(axis=1) - run.e[:, window].min(axis=1)) / 2
     simulated_points.append((k, measured))
-    print(f"   Ki = {k:5g}: predicted {pair(steady_amplitude(k), 'rad', '.4e')}, "
-          f"simulated {pair(measured, 'rad', '.4e')} (t >= {args.tf - cycles * cycle:g} s)")
+    print(f"   {k:5g}  {pair(steady_amplitude(k), '', '.4e'):<22}  "
+          f"{pair(measured, '', '.4e'):<22}  t >= {args.tf - cycles * cycle:g} s")
 print("   (joint 2's shortfall is the uncancelled Coriolis term, as in lesson 3)")
 
 # 5. Figures: the seed's seven for law 4 (Ki = 500), the sweep, the runs.
@@ -134,7 +144,7 @@ for ax in (poles_ax, error_ax):
     ax.grid(True, alpha=0.35)
 poles_ax.set_ylabel("max Re(pole) [1/s]")
 poles_ax.set_title("Law pid: stability against $K_i$ (linearised at rest)")
-poles_ax.legend(loc="upper left")
+poles_ax.legend(loc="lower right")
 # Past the limit there is no steady state to predict: the error grows.
 grid = np.linspace(0.0, limit, 400, endpoint=False)
 error_ax.semilogy(grid, [steady_amplitude(k)[0] for k in grid], color="black",
@@ -150,6 +160,6 @@ error_ax.set_ylabel("steady error amplitude [rad]")
 error_ax.set_xlabel("integral gain $K_i$ [1/s$^3$]")
 error_ax.set_title("Steady tracking error against $K_i$ (none beyond the limit: "
                    "the loop is unstable)")
-error_ax.legend(loc="upper left")
+error_ax.legend(loc="upper right")
 _common.save(fig, args, "ki_sweep")
 _common.finish(args)

@@ -92,7 +92,7 @@ def test_computed_torque_follows_the_closed_form(runs):
     # solution up to the solver's tolerance (1e-10), not 1e-4 like ode23.
     deviation, = numbers(r"max \|e - closed form\| over \d+ samples: NUMBERS rad", text)
     assert deviation < 1e-9
-    seed, = numbers(r"seed's solver .*max \|e - closed form\| = NUMBERS rad", text)
+    seed, = numbers(r"seed's ode23 settings: max \|e - closed form\| = NUMBERS rad", text)
     assert 1e-6 < seed < 1e-3
     assert_figures(out, [f"ct_{n}" for n in SEVEN_FIGURES] + ["ct_summary", "ct_closed_form"])
 
@@ -102,7 +102,7 @@ def test_dropping_coriolis_is_the_filtered_coriolis_acceleration(runs):
     exact = numbers(r"law ct +max \|e\| per joint over the last half: NUMBERS rad", text)
     without = numbers(r"law ct-gravity +max \|e\| per joint over the last half: NUMBERS rad", text)
     assert exact.max() < 1e-10 and without.min() > 1e-5
-    difference = numbers(r"max \|e\(ct-gravity\) - e\(ct\)\| per joint = NUMBERS rad", text)
+    difference = numbers(r"max \|e\(ct-gravity\) - e\(ct\)\| per joint: NUMBERS rad", text)
     bound = numbers(r"bound: max \|M\^-1 V\| / Kp per joint = NUMBERS rad", text)
     assert np.all(difference <= bound)
     # e'' + Kv e' + Kp e = M^-1 V holds exactly; what is left is the
@@ -129,8 +129,8 @@ def test_no_feedforward_steady_error_matches_the_frequency_response(runs):
     assert np.all(np.abs(simulated - predicted) / predicted < 0.07)
     # With the Coriolis drive included the linear equation is exact, up to
     # the O(dt^2) interpolation of the drive (measured 7.7e-7 rad).
-    residual = numbers(r"with M\^-1 V included, max \|e - linear solution\| over the run = "
-                       r"NUMBERS rad", text)
+    residual = numbers(r"with M\^-1 V in the forcing, max \|e - linear solution\|: NUMBERS rad",
+                       text)
     assert np.all(residual < 5e-6)
     assert_figures(out, [f"pd-gravity_{n}" for n in SEVEN_FIGURES] + ["steady_error"])
 
@@ -144,8 +144,8 @@ def test_pid_limit_three_ways(runs):
     # At rest the error equation is exactly linear: the simulated envelope
     # grows at the worst pole's real part, -0.20677 and +0.19392 1/s.
     for factor, pole in ((0.9, -0.206770), (1.1, 0.193925)):
-        line = re.search(rf"Ki = {factor:g} Kp Kv = \d+: envelope of e1 grows at "
-                         rf"({NUMBER}) 1/s, worst pole real part ({NUMBER}) 1/s", text)
+        line = re.search(rf"Ki = {factor:g} Kp Kv = \d+: e1's envelope grows at ({NUMBER}) 1/s,"
+                         rf"\s+the worst pole's real part is ({NUMBER}) 1/s", text)
         rate, worst = float(line.group(1)), float(line.group(2))
         assert worst == pytest.approx(pole, abs=1e-5)
         assert rate == pytest.approx(worst, rel=1e-2)
@@ -153,8 +153,8 @@ def test_pid_limit_three_ways(runs):
     above = re.search(r"Ki = 1.1 Kp Kv: error growth .*, (.*)", text).group(1)
     assert below == "error decays" and above != "error decays"
     for ki in (0, 250, 500):
-        line = re.search(rf"Ki = +{ki}: predicted ({NUMBER}), ({NUMBER}) rad, "
-                         rf"simulated ({NUMBER}), ({NUMBER}) rad", text)
+        line = re.search(rf"^ +{ki} +({NUMBER}), ({NUMBER}) +({NUMBER}), ({NUMBER}) +t >=",
+                         text, re.MULTILINE)
         predicted = np.array([float(line.group(1)), float(line.group(2))])
         simulated = np.array([float(line.group(3)), float(line.group(4))])
         s = 1j * np.pi
