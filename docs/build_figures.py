@@ -11,7 +11,8 @@ run it through ``docs/hooks.py``).  It writes, into ``docs/generated/``
   (needs Graphviz's ``dot``: a missing ``dot`` fails the build);
 - ``laws.md``: the table of laws, from :data:`twolink_ctl.LAWS`;
 - ``landing/``: the figures of the home page;
-- ``analysis.txt``: the linearised analysis of the four laws.
+- ``analysis.txt`` and ``analysis/``: the linearised analysis of the four
+  laws, and the figures of two of them.
 
 Any failure stops with a message, so ``mkdocs build --strict`` never
 publishes a page whose figures or numbers are missing or stale.
@@ -130,6 +131,20 @@ def analysis_report():
               f"  linearised diagram, bisection {analysis.ki_limit_linearized():.6f}",
               f"  lower gain margin at rest, Ki / (Kp Kv) = {500 / limit:g}"]
     (GENERATED / "analysis.txt").write_text("\n".join(lines) + "\n")
+    analysis_figures()
+
+
+def analysis_figures():
+    """Pole map, Bode, Nyquist and margin figures of ct and pid (the analysis page)."""
+    import matplotlib
+    matplotlib.use("Agg")
+
+    from twolink_ctl import analysis, analysis_plots
+
+    folder = GENERATED / "analysis"
+    folder.mkdir(exist_ok=True)
+    for law in ("ct", "pid"):
+        analysis_plots.save_figures(analysis.analyze(law), folder)
 
 
 def _pole_list(poles, digits=4):
