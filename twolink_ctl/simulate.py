@@ -26,6 +26,7 @@ import sys
 import time
 import types
 import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import cli, simulation
@@ -119,7 +120,20 @@ def build_parser(prog=None):
                              "(default: only write them)")
     output.add_argument("--quiet", "-q", action="store_true",
                         help="print nothing but errors")
+    output.add_argument("--jobs", "-j", type=_positive_whole, metavar="N",
+                        help="laws simulated at the same time, in N processes "
+                             "(default: one per CPU; 1: one after another)")
     return parser
+
+
+def _positive_whole(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
 
 
 # -- the summary table ------------------------------------------------------------
@@ -314,6 +328,147 @@ def _record(out, scenario, laws, command, results=None, failed=None, files=None)
     return cli.write_run_record(out, scenario, laws, command, extra=extra)
 
 
+@dataclass
+class LawOutcome:
+    """What the work on one law produced (picklable: it may come from a worker).
+
+    Attributes
+    ----------
+    law : Law
+    result : SimulationResult or None
+        None if the simulation failed (see `error`).
+    error : str or None
+        One-line message of a failed simulation.
+    files : list of Path
+        Files written for this law.
+    solver_notes : list of str
+        The solver's warnings, one line each.
+    interrupted : bool
+        Ctrl-C arrived while a worker process was on this law.
+    """
+
+    law: object
+    result: object = None
+    error: str | None = None
+    files: list = field(default_factory=list)
+    solver_notes: list = field(default_factory=list)
+    interrupted: bool = False
+
+
+def run_law(law, scenario, out, args):
+    """Simulate `law` on `scenario` and write its files into `out`.
+
+    The work of one law, done in this process or in a worker; a failed
+    simulation is reported in the outcome, not raised.
+    """
+    outcome = LawOutcome(law)
+    with warnings.catch_warnings(record=True) as caught:
+        # A student's terminal gets one-line messages, not Python warnings
+        # with file names; the solver's own advice is kept.
+        warnings.simplefilter("always")
+        try:
+            outcome.result = simulation.simulate(law, scenario)
+        except SimulationError as err:
+            outcome.error = str(err)
+        except (ArithmeticError, ValueError) as err:
+            # Numbers the solver cannot take (e.g. an initial state near
+            # overflow) end the run of this law, not the program.
+            outcome.error = f"law {law.name}: the simulation failed: {err}"
+        else:
+            if len(outcome.result.t) == 0:
+                outcome.error = (f"law {law.name} diverged at t = 0 s, before the "
+                                 "first sample: nothing to write")
+                outcome.result = None
+            else:
+                outcome.files = _write_law_files(outcome.result, out, args)
+    outcome.solver_notes = solver_notes(caught)
+    return outcome
+
+
+def _run_law_in_worker(law, scenario, out, args):
+    try:
+        return run_law(law, scenario, out, args)
+    except KeyboardInterrupt:
+        # A worker that dies leaves its pool waiting for ever; say it instead.
+        return LawOutcome(law, interrupted=True)
+
+
+def _start_worker(draws):
+    import signal
+
+    # Ctrl-C is the main process's to handle: it stops the pool (SIGTERM,
+    # whose default action ends a worker at once; law_outcomes then removes
+    # any temporary file the worker left).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if draws:
+        import matplotlib
+
+        matplotlib.use("Agg")
+
+
+def law_outcomes(laws, scenario, out, args, jobs=1):
+    """Each law's :class:`LawOutcome`, in the order of `laws`.
+
+    With ``jobs > 1`` and several laws, the laws run at the same time in
+    that many worker processes; the outcomes still come in order.
+    """
+    if jobs <= 1 or len(laws) <= 1:
+        for law in laws:
+            yield run_law(law, scenario, out, args)
+        return
+    pool = _pool(min(jobs, len(laws)), draws=not args.no_plots or args.animate)
+    try:
+        pending = [pool.apply_async(_run_law_in_worker, (law, scenario, out, args))
+                   for law in laws]
+        for job in pending:
+            outcome = job.get()
+            if outcome.interrupted:
+                raise KeyboardInterrupt
+            yield outcome
+        pool.close()
+        pool.join()
+    except BaseException:
+        pool.terminate()
+        pool.join()
+        _remove_temporaries(out, laws)
+        raise
+
+
+def _remove_temporaries(out, laws):
+    """Delete the temporary files (``.NAME.XXXX.part``) of stopped workers."""
+    for law in laws:
+        for path in Path(out).glob(f".{law.name}[._]*.part"):
+            path.unlink(missing_ok=True)
+
+
+def _pool(processes, draws):
+    """A pool of worker processes, started with Ctrl-C held back.
+
+    A Ctrl-C that arrives while a worker is being forked would be raised
+    inside the fork handlers, where Python ignores it; blocked during the
+    start, it is delivered right after, where it stops the run.
+    """
+    import multiprocessing
+    import signal
+
+    block = getattr(signal, "pthread_sigmask", None)
+    if block is not None:
+        block(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        return multiprocessing.get_context().Pool(processes, _start_worker, (draws,))
+    finally:
+        if block is not None:
+            block(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def default_jobs():
+    """Worker processes to use: one per available CPU."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 def run_command(args, parser, argv):
     """The body of the command: validate, simulate, print, write.
 
@@ -331,32 +486,24 @@ def run_command(args, parser, argv):
     command = parser.prog.split() + list(sys.argv[1:] if argv is None else argv)
     _record(out, scenario, laws, command)
     headless = _use_backend(args.show) if not args.no_plots or args.animate else True
+    # Windows (--show) belong to this process: then one law after another.
+    jobs = 1 if args.show else (args.jobs or default_jobs())
 
     started = time.perf_counter()
     console.say(_describe(scenario, args, laws))
     console.say(table_header())
     results, failed, files = [], [], []
-    for law in laws:
-        try:
-            result = simulation.simulate(law, scenario)
-        except SimulationError as err:
-            console.error(str(err))
-            failed.append(law.name)
-            continue
-        except (ArithmeticError, ValueError) as err:
-            # Numbers the solver cannot take (e.g. an initial state near
-            # overflow) end the run of this law, not the program.
-            console.error(f"law {law.name}: the simulation failed: {err}")
-            failed.append(law.name)
-            continue
-        if len(result.t) == 0:
-            console.error(f"law {law.name} diverged at t = 0 s, before the first "
-                          "sample: nothing to write")
+    for outcome in law_outcomes(laws, scenario, out, args, jobs):
+        law, result = outcome.law, outcome.result
+        for note in outcome.solver_notes:
+            console.warn(f"law {law.name}: solver: {note}")
+        if result is None:
+            console.error(outcome.error)
             failed.append(law.name)
             continue
         results.append(result)
+        files += outcome.files
         console.say(table_row(result))
-        files += _write_law_files(result, out, args)
         if result.diverged:
             console.error(
                 f"law {law.name} diverged at t = {result.diverged_at:.4g} s "
@@ -386,21 +533,12 @@ def main(argv=None):
     :class:`SystemExit`, so it can be called from Python and tests.
     """
     parser = build_parser()
-    parsed = []
-
-    def body(args):
-        parsed.append(args)
-        return run_command(args, parser, argv)
-
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            # A student's terminal gets one-line messages, not Python
-            # warnings with file names; the solver's own advice is kept.
-            warnings.simplefilter("always")
-            status = cli.run(parser, body, argv)
-        if not (parsed and parsed[0].quiet):
-            _report_solver_warnings(parser.prog, caught)
-        return status
+        with warnings.catch_warnings():
+            # NumPy's and matplotlib's warnings are not for a student's
+            # terminal; the solver's advice is reported by run_law.
+            warnings.simplefilter("ignore")
+            return cli.run(parser, lambda args: run_command(args, parser, argv), argv)
     except SystemExit as exit:  # argparse: --help, or a usage error
         return exit.code if isinstance(exit.code, int) else cli.EXIT_USAGE
     except BrokenPipeError:  # stdout closed early, e.g. piped into `head`
@@ -409,15 +547,14 @@ def main(argv=None):
         return cli.EXIT_OK
 
 
-def _report_solver_warnings(prog, caught):
-    """Print scipy's warnings (e.g. a tolerance raised) as one line each."""
-    seen = set()
+def solver_notes(caught):
+    """scipy's warnings among `caught` (e.g. a tolerance raised), one line each."""
+    notes = []
     for warning in caught:
         text = str(warning.message).strip().splitlines()
-        if not text or "scipy" not in str(warning.filename) or text[0] in seen:
-            continue
-        seen.add(text[0])
-        print(f"{prog}: warning: solver: {text[0]}", file=sys.stderr)
+        if text and "scipy" in str(warning.filename) and text[0] not in notes:
+            notes.append(text[0])
+    return notes
 
 
 class _CallableModule(types.ModuleType):
