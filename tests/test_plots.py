@@ -79,10 +79,16 @@ def test_every_figure_names_the_law_and_labels_its_axes_with_units(pid, name):
     assert any(ax.get_legend() is not None for ax in fig.axes)
 
 
+@pytest.fixture(scope="module")
+def longest_title():
+    # "computed torque without Coriolis" is the longest law title.
+    return tc.simulate("ct-gravity", tf=TF, samples=SAMPLES)
+
+
 @pytest.mark.parametrize("name", list(plots.FIGURES))
-def test_nothing_is_drawn_outside_the_page(pid, name):
+def test_nothing_is_drawn_outside_the_page(longest_title, name):
     """Titles, labels and legends lie inside the figure (none is clipped)."""
-    fig = plots.FIGURES[name](pid)
+    fig = plots.FIGURES[name](longest_title)
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     page = fig.bbox

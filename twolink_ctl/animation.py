@@ -14,12 +14,13 @@ Examples
 >>> import tempfile, pathlib
 >>> import twolink_ctl as tc
 >>> from twolink_ctl.animation import frame_indices, save_arm_gif
->>> result = tc.simulate("ct", tf=1.0, samples=101)
->>> frame_indices(result.t, fps=10).tolist()
-[0, 10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
+>>> result = tc.simulate("ct", tf=3.0, samples=301)
+>>> frames = frame_indices(result.t, fps=10)   # sample k at t = k / 100 s
+>>> len(frames), frames[:4].tolist()
+(31, [0, 10, 20, 30])
 >>> with tempfile.TemporaryDirectory() as folder:
 ...     save_arm_gif(result, pathlib.Path(folder) / "ct_arm.gif")
-11
+31
 """
 
 from __future__ import annotations

@@ -82,6 +82,7 @@ LAW_STYLES = {
 _MARKER_SIZE = 4.5
 _LINE_WIDTH = 1.5
 _TIME_LABEL = "time $t$ [s]"
+_TITLE_WIDTH = 56  # characters
 
 
 # -- shared pieces -------------------------------------------------------------
@@ -128,7 +129,9 @@ def figure_title(what, result):
     >>> figure_title("Joint angles", tc.simulate("ct", tf=0.1, samples=2))
     'Joint angles, law ct (computed torque)'
     """
-    text = f"{what}, law {result.law.name} ({result.law.title})"
+    law = f"law {result.law.name} ({result.law.title})"
+    # One line while it fits the narrowest figure here, else two.
+    text = f"{what}, {law}" if len(what) + len(law) <= _TITLE_WIDTH else f"{what}\n{law}"
     if result.diverged:
         text += f"\ndiverged at t = {result.diverged_at:.3g} s: run stopped there"
     return text
@@ -289,7 +292,7 @@ def tool_desired_figure(result):
     ax.plot(x_d, result.t, y_d, label="desired tool path", **DESIRED_STYLE)
     _tool_axes(ax, result)
     fig.suptitle(figure_title("Desired tool path", result))
-    ax.legend(loc="upper left", bbox_to_anchor=(0.02, 0.98))
+    ax.legend(loc="upper left", bbox_to_anchor=(0.02, 0.93))
     return fig
 
 
@@ -302,7 +305,7 @@ def tool_path_figure(result):
     ax.plot(x_d, result.t, y_d, label="desired", **DESIRED_STYLE)
     _tool_axes(ax, result)
     fig.suptitle(figure_title("Real tool path against the desired one", result))
-    ax.legend(loc="upper left", bbox_to_anchor=(0.02, 0.98))
+    ax.legend(loc="upper left", bbox_to_anchor=(0.02, 0.93))
     return fig
 
 
@@ -371,9 +374,9 @@ def error_norm(result):
 
 def _metrics_text(result):
     m = result.metrics()
-    return (f"max |e| {m['max_error']:.3g} rad,  over the last half "
-            f"{m['max_error_last_half']:.3g} rad,  RMS {m['rms_error']:.3g} rad,  "
-            f"peak |tau| {m['peak_torque'][0]:.3g} and {m['peak_torque'][1]:.3g} N m")
+    return (f"max |e| = {m['max_error']:.3g} rad (second half: "
+            f"{m['max_error_last_half']:.3g} rad),  RMS e = {m['rms_error']:.3g} rad,  "
+            f"peak |tau| = {m['peak_torque'][0]:.3g}, {m['peak_torque'][1]:.3g} N m")
 
 
 def summary_figure(result):

@@ -312,7 +312,8 @@ def _describe(scenario, args, laws):
     return (f"scenario: {source}; Kp = {scenario.kp:g}, Kv = {scenario.kv:g}, "
             f"Ki = {scenario.ki:g}; tf = {scenario.tf:g} s, {scenario.samples} samples\n"
             f"solver: {scenario.method}, rtol {scenario.rtol:g}, atol {scenario.atol:g}; "
-            f"law{'s' if len(laws) > 1 else ''} {names}; results in {args.out}")
+            f"law{'s' if len(laws) > 1 else ''} {names}; results in "
+            f"{os.path.join(str(args.out), '')}")
 
 
 def _record(out, scenario, laws, command, results=None, failed=None, files=None):
