@@ -193,6 +193,32 @@ def test_quiet_prints_nothing(tmp_path):
     assert (tmp_path / "ct.csv").exists()
 
 
+def test_a_file_that_cannot_be_written_is_named_and_the_rest_is_written(tmp_path):
+    (tmp_path / "ct_phase.png").mkdir()   # a folder where a figure should go
+    status, _, stderr = run_main("--law", "ct", "--tf", "0.5", "--samples", "26",
+                                 "--out", tmp_path)
+    assert status == 1
+    assert "Traceback" not in stderr
+    assert stderr.strip() == (f"{PROG}: error: law ct: cannot write "
+                              f"{tmp_path / 'ct_phase.png'}: Is a directory")
+    written = {p.name for p in tmp_path.iterdir()}
+    assert written == law_files("ct") | {"run.json"}
+    assert (tmp_path / "ct_phase.png").is_dir() and (tmp_path / "ct_errors.png").is_file()
+    record = json.loads((tmp_path / "run.json").read_text())
+    assert record["failed"] == ["ct"] and "ct_phase.png" not in record["files"]
+
+
+def test_show_without_a_display_says_so_and_still_writes(tmp_path):
+    status, _, stderr = run_main("--law", "ct", "--tf", "0.5", "--samples", "26",
+                                 "--show", "--out", tmp_path)
+    assert status == 0
+    assert stderr == (f"{PROG}: warning: --show: no interactive display here; "
+                      "the figures are only written\n")
+    assert {p.name for p in tmp_path.iterdir()} == law_files("ct") | {"run.json"}
+    import matplotlib.pyplot as plt
+    plt.close("all")
+
+
 def test_help_explains_units_and_shows_examples():
     status, stdout, _ = run_main("--help")
     assert status == 0
@@ -317,6 +343,8 @@ BAD_INPUT = [
     (["--out", "{a_file}"], "output folder '{a_file}' is a file, not a folder"),
     (["--out", "{a_file}/results"], "cannot write to output folder"),
     (["--out", ""], "--out needs a folder name"),
+    (["--jobs", "0"], "argument --jobs/-j: must be at least 1, got 0"),
+    (["--law", ""], "unknown control law ''"),
 ]
 
 

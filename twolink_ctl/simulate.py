@@ -262,47 +262,59 @@ def _use_backend(show):
 _FILE_ONLY_BACKENDS = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
 
 
-def _write_law_files(result, out, args):
-    """Every file of one law's run; returns the paths written."""
-    name = result.law.name
-    paths = [out / f"{name}.csv"]
-    result.to_csv(paths[0])
-    if not args.no_plots:
+class _Writer:
+    """Writes files one by one; a file that cannot be written is noted, not fatal.
+
+    So a folder in the way of one figure (or a full disk) costs that file,
+    and the message names it, while the others are still written.
+    """
+
+    def __init__(self):
+        self.written, self.problems = [], []
+
+    def __call__(self, path, write):
+        try:
+            write(path)
+        except OSError as err:
+            reason = err.strerror or str(err)
+            self.problems.append(f"cannot write {path}: {reason}")
+        else:
+            self.written.append(path)
+
+    def figure(self, fig, path, args):
         import matplotlib.pyplot as plt
 
+        from .plots import save_figure
+
+        self(path, lambda p: save_figure(fig, p, format=args.format))
+        if not args.show:
+            plt.close(fig)
+
+
+def _write_law_files(result, out, args, writer):
+    """Every file of one law's run, through `writer`."""
+    name = result.law.name
+    writer(out / f"{name}.csv", result.to_csv)
+    if not args.no_plots:
         from . import plots
 
         for suffix, figure in plots.FIGURES.items():
             fig = figure(result, log=True) if suffix == "errors" and args.log_errors \
                 else figure(result)
-            path = out / f"{name}_{suffix}.{args.format}"
-            plots.save_figure(fig, path, format=args.format)
-            paths.append(path)
-            if not args.show:
-                plt.close(fig)
+            writer.figure(fig, out / f"{name}_{suffix}.{args.format}", args)
     if args.animate:
         from .animation import save_arm_gif
 
-        path = out / f"{name}_arm.gif"
-        save_arm_gif(result, path)
-        paths.append(path)
-    return paths
+        writer(out / f"{name}_arm.gif", lambda path: save_arm_gif(result, path))
 
 
-def _write_comparison(results, out, args):
-    paths = [write_comparison_csv(results, out / "comparison.csv")]
+def _write_comparison(results, out, args, writer):
+    writer(out / "comparison.csv", lambda path: write_comparison_csv(results, path))
     if not args.no_plots:
-        import matplotlib.pyplot as plt
-
         from . import plots
 
         fig = plots.comparison_errors_figure(results, log=args.log_errors)
-        path = out / f"comparison_errors.{args.format}"
-        plots.save_figure(fig, path, format=args.format)
-        paths.append(path)
-        if not args.show:
-            plt.close(fig)
-    return paths
+        writer.figure(fig, out / f"comparison_errors.{args.format}", args)
 
 
 def _describe(scenario, args, laws):
@@ -342,6 +354,8 @@ class LawOutcome:
         One-line message of a failed simulation.
     files : list of Path
         Files written for this law.
+    problems : list of str
+        One line per file that could not be written.
     solver_notes : list of str
         The solver's warnings, one line each.
     interrupted : bool
@@ -352,6 +366,7 @@ class LawOutcome:
     result: object = None
     error: str | None = None
     files: list = field(default_factory=list)
+    problems: list = field(default_factory=list)
     solver_notes: list = field(default_factory=list)
     interrupted: bool = False
 
@@ -381,7 +396,10 @@ def run_law(law, scenario, out, args):
                                  "first sample: nothing to write")
                 outcome.result = None
             else:
-                outcome.files = _write_law_files(outcome.result, out, args)
+                writer = _Writer()
+                _write_law_files(outcome.result, out, args, writer)
+                outcome.files = writer.written
+                outcome.problems = writer.problems
     outcome.solver_notes = solver_notes(caught)
     return outcome
 
@@ -505,14 +523,22 @@ def run_command(args, parser, argv):
         results.append(result)
         files += outcome.files
         console.say(table_row(result))
+        for problem in outcome.problems:
+            console.error(f"law {law.name}: {problem}")
+            failed.append(law.name)
         if result.diverged:
             console.error(
                 f"law {law.name} diverged at t = {result.diverged_at:.4g} s "
                 f"(a state passed {simulation.DIVERGENCE_LIMIT:g} rad or rad/s); "
                 f"the run up to then is in {out}{os.sep}")
+    writer = _Writer()
     if len(laws) > 1 and results:
-        files += _write_comparison(results, out, args)
-    files.append(_record(out, scenario, laws, command, results, failed, files))
+        _write_comparison(results, out, args, writer)
+    writer(out / "run.json", lambda path: _record(
+        out, scenario, laws, command, results, sorted(set(failed)), files + writer.written))
+    files += writer.written
+    for problem in writer.problems:
+        console.error(problem)
     console.say(f"wrote {len(files)} file{'s' if len(files) != 1 else ''} to {out}{os.sep} in "
                 f"{time.perf_counter() - started:.1f} s")
     if args.show and not args.no_plots:
@@ -524,7 +550,7 @@ def run_command(args, parser, argv):
 
             plt.show()
     diverged = any(r.diverged for r in results)
-    return cli.EXIT_FAILED if failed or diverged else cli.EXIT_OK
+    return cli.EXIT_FAILED if failed or diverged or writer.problems else cli.EXIT_OK
 
 
 def main(argv=None):
