@@ -56,7 +56,7 @@ examples:
       all four laws on Lewis Example 3.4-1; figures and CSV files in results/
   python -m twolink_ctl.simulate --law pid --ki 2500 --tf 20 --animate
       an integral gain above Kp*Kv = 2000: a warning, then the arm winds up
-      until the run stops at t = 9.2 s (exit status 1), and a GIF of it
+      until the run stops at t = 9.15 s (exit status 1), and a GIF of it
   python -m twolink_ctl.simulate --law ct --seed-solver --format pdf --out seed
       law 1 with the seed's ode23 settings, figures as PDF in seed/
   python -m twolink_ctl.simulate --model results/run.json --out rerun
@@ -107,7 +107,8 @@ def build_parser(prog=None):
     output.add_argument("--format", default="png", choices=FORMATS,
                         help="file format of the figures (default: png)")
     output.add_argument("--no-plots", action="store_true",
-                        help="write the CSV files and run.json only, no figures")
+                        help="no figures: only the CSV files, run.json and, with "
+                             "--animate, the GIF")
     output.add_argument("--log-errors", action="store_true",
                         help="tracking errors as |e| [rad] on a log scale, in "
                              "LAW_errors and comparison_errors")
