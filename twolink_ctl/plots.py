@@ -42,6 +42,9 @@ Examples
 
 from __future__ import annotations
 
+import functools
+from pathlib import Path
+
 import numpy as np
 
 from .dynamics import mass_matrix, nonlinear_torque
@@ -95,7 +98,7 @@ def _pyplot():
 
 
 def _rc():
-    """Settings of every figure here: grid, sizes, no top/right clutter."""
+    """Settings of every figure here: grid, font sizes, line and marker sizes."""
     return {
         "axes.grid": True, "grid.alpha": 0.35, "grid.linewidth": 0.6,
         "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 9,
@@ -106,20 +109,28 @@ def _rc():
     }
 
 
+def _styled(make_figure):
+    """Run a figure function under :func:`_rc`'s settings.
+
+    Titles, legends and lines read the settings when they are made, so the
+    whole function runs inside the settings, not only the figure's creation.
+    """
+    @functools.wraps(make_figure)
+    def styled(*args, **kwargs):
+        with _pyplot().rc_context(_rc()):
+            return make_figure(*args, **kwargs)
+    return styled
+
+
 def _figure(nrows=1, ncols=1, size=(8.0, 4.4), **kwargs):
-    plt = _pyplot()
-    with plt.rc_context(_rc()):
-        fig, axes = plt.subplots(nrows, ncols, figsize=size, layout="constrained",
-                                 squeeze=False, **kwargs)
+    fig, axes = _pyplot().subplots(nrows, ncols, figsize=size, layout="constrained",
+                                   squeeze=False, **kwargs)
     return fig, list(axes.flat)
 
 
 def _figure_3d(size=(7.0, 5.6)):
-    plt = _pyplot()
-    with plt.rc_context(_rc()):
-        fig = plt.figure(figsize=size)
-        ax = fig.add_subplot(projection="3d")
-    return fig, ax
+    fig = _pyplot().figure(figsize=size)
+    return fig, fig.add_subplot(projection="3d")
 
 
 def figure_title(what, result):
@@ -204,6 +215,7 @@ def _one_cycle(result):
     return result.t <= result.t[0] + result.scenario.trajectory.cycle_time
 
 
+@_styled
 def angles_figure(result):
     """Joint angles ``q1, q2`` [rad] and the desired ``q_d`` vs time [s].
 
@@ -223,6 +235,7 @@ def angles_figure(result):
     return fig
 
 
+@_styled
 def velocities_figure(result):
     """Joint rates ``dq1``, ``dq2`` [rad/s] against ``dq_d``, one panel each."""
     fig, axes = _figure(2, 1, size=(8.0, 5.6), sharex=True)
@@ -239,6 +252,7 @@ def velocities_figure(result):
     return fig
 
 
+@_styled
 def phase_figure(result):
     """Phase planes ``q1-dq1`` and ``q2-dq2`` with the desired orbit.
 
@@ -285,6 +299,7 @@ def _tool_axes(ax, result):
     ax.set_position((-0.02, -0.03, 0.95, 0.97))
 
 
+@_styled
 def tool_desired_figure(result):
     """The desired tool path in 3-D: axes ``(x [m], time [s], y [m])``."""
     fig, ax = _figure_3d()
@@ -296,6 +311,7 @@ def tool_desired_figure(result):
     return fig
 
 
+@_styled
 def tool_path_figure(result):
     """The real tool path against the desired one, 3-D ``(x, time, y)``."""
     fig, ax = _figure_3d()
@@ -309,6 +325,7 @@ def tool_path_figure(result):
     return fig
 
 
+@_styled
 def torques_figure(result):
     """Joint torques ``tau1, tau2`` [N m] vs time.
 
@@ -335,6 +352,7 @@ def _magnitude(signal):
     return np.ma.masked_equal(np.abs(signal), 0.0)
 
 
+@_styled
 def errors_figure(result, log=False):
     """Tracking errors ``e = q_d - q`` [rad] vs time.
 
@@ -379,6 +397,7 @@ def _metrics_text(result):
             f"peak |tau| = {m['peak_torque'][0]:.3g}, {m['peak_torque'][1]:.3g} N m")
 
 
+@_styled
 def summary_figure(result):
     """One page of a run: angles, error norm (log), torques, tool path.
 
@@ -427,6 +446,7 @@ def summary_figure(result):
     return fig
 
 
+@_styled
 def comparison_errors_figure(results, log=False):
     """The laws' tracking errors on shared axes, one panel per joint.
 
@@ -490,8 +510,6 @@ def save_figure(fig, path, format=None, dpi=150):
     dpi : float
         Resolution of raster formats [dots per inch].
     """
-    from pathlib import Path
-
     path = Path(path)
     format = format or path.suffix.lstrip(".") or "png"
     with atomic_path(path) as tmp:
