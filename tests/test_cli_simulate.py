@@ -249,7 +249,8 @@ def test_a_diverged_run_still_writes_its_partial_files(diverged_run):
     _, columns = read_csv(out / "pid.csv")
     r = tc.simulate("pid", ki=1e6, tf=2.0, samples=201)
     assert columns.shape[1] == len(r.t) < 201
-    assert columns[0, -1] == r.diverged_at
+    # The CSV ends at the last sample before the bound was crossed.
+    assert columns[0, -1] <= r.diverged_at < columns[0, -1] + (r.t[1] - r.t[0])
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "failed"
     assert record["results"][0]["diverged_at"] == r.diverged_at

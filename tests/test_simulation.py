@@ -131,9 +131,29 @@ def test_unstable_integral_gain_is_reported_as_divergence(ki):
     assert r.diverged and 0 < r.diverged_at < 10.0
     assert r.t[-1] <= r.diverged_at
     assert np.all(np.isfinite(r.q)) and r.q.shape[1] == r.t.size < 1000
-    # Stopped where the error had grown by half a turn beyond its start (0.1 rad).
-    assert np.max(np.abs(r.e[:, -1])) == pytest.approx(np.pi + 0.1, abs=0.3)
+    # Stopped where the error had grown half a turn beyond its start:
+    # |e0| + |de0|/sqrt(Kp) = 0.1 + 0.1 pi / 10.
+    assert np.max(np.abs(r.e[:, -1])) == pytest.approx(np.pi + 0.1 + 0.01 * np.pi, abs=0.3)
     assert np.max(np.abs(r.e[:, :10])) < 0.2
+    assert "half a turn" in r.divergence_reason
+
+
+def test_run_to_the_state_bound_says_so():
+    """Ki = 1e8: poles near +230 1/s, rates pass 1000 rad/s before angles pass pi."""
+    r = tc.simulate("pid", ki=1e8, tf=1.0, samples=101)
+    assert r.diverged and "passed 1000" in r.divergence_reason
+
+
+def test_large_initial_rate_error_of_a_stable_loop_is_not_divergence():
+    """ct from dq0 = 500 rad/s: e swings out ~18 rad and back, as e'' + 20 e' + 100 e = 0 says."""
+    r = tc.simulate("ct", x0=(0.0, 0.1, 500.0, 0.0), tf=2.0, samples=201)
+    assert not r.diverged
+    assert np.max(np.abs(r.e)) > 15 and np.max(np.abs(r.e[:, -1])) < 1e-3
+
+
+def test_initial_state_beyond_the_divergence_limit_is_rejected():
+    with pytest.raises(tc.ParameterError, match=r"x0\[0\] = 1e\+300 is beyond"):
+        tc.simulate("ct", x0=(1e300, 0, 0, 0))
 
 
 def test_large_initial_error_alone_is_not_divergence():

@@ -945,8 +945,8 @@ class SimulationCheck:
     factor : float
         ``ki`` divided by the limit it was chosen from.
     diverged : bool
-        The simulation left the state bound
-        (:data:`twolink_ctl.simulation.DIVERGENCE_LIMIT`).
+        The simulation was stopped as diverged
+        (:attr:`twolink_ctl.SimulationResult.divergence_reason` says why).
     diverged_at : float or None
     growth : float
         max |e| over the last quarter of the run divided by max |e| over

@@ -71,6 +71,11 @@ DEFAULT_METHOD = "DOP853"
 DEFAULT_RTOL = 1e-10
 DEFAULT_ATOL = 1e-10
 
+#: Bound on the magnitude of every initial state entry [rad, rad/s]: a run
+#: that starts beyond it is diverged before it begins
+#: (:data:`twolink_ctl.simulation.DIVERGENCE_LIMIT` is the same number).
+STATE_LIMIT = 1.0e3
+
 #: Upper bound on ``samples``: each sample stores ~16 signals, so this caps a
 #: run's output near 2 GB rather than letting it fail with MemoryError.
 MAX_SAMPLES = 10_000_000
@@ -95,8 +100,9 @@ class Scenario:
     kp, kv, ki : float
         Gains [1/s^2, 1/s, 1/s^3]; ``kp, kv > 0``, ``ki >= 0``.
     x0 : tuple of 4 floats
-        Initial state ``(q1, q2, dq1, dq2)`` [rad, rad, rad/s, rad/s].  The
-        PID integral always starts at zero.
+        Initial state ``(q1, q2, dq1, dq2)`` [rad, rad, rad/s, rad/s], each
+        of magnitude below :data:`STATE_LIMIT`.  The PID integral always
+        starts at zero.
     tf : float
         Final time [s], > 0.
     samples : int
@@ -145,6 +151,12 @@ class Scenario:
         set_("kv", gains.kv)
         set_("ki", gains.ki)
         set_("x0", finite_vector("x0", self.x0, 4))
+        for i, value in enumerate(self.x0):
+            if abs(value) >= STATE_LIMIT:
+                raise ParameterError(
+                    f"x0[{i}] = {value!r} is beyond the divergence limit {STATE_LIMIT:g}",
+                    field=f"x0[{i}]", value=value,
+                    allowed=f"magnitude below {STATE_LIMIT:g} rad or rad/s")
         set_("tf", positive_number("tf", self.tf))
         set_("samples", whole_number("samples", self.samples, 2, MAX_SAMPLES))
         if self.method not in SOLVER_METHODS:

@@ -54,9 +54,9 @@ _EXAMPLES = """\
 examples:
   python -m twolink_ctl.simulate
       all four laws on Lewis Example 3.4-1; figures and CSV files in results/
-  python -m twolink_ctl.simulate --law pid --ki 2500 --tf 20 --animate
+  python -m twolink_ctl.simulate --law pid --ki 2500 --animate
       an integral gain above Kp*Kv = 2000: a warning, then the arm winds up
-      until the run stops at t = 9.15 s (exit status 1), and a GIF of it
+      until the run stops at t = 9.17 s (exit status 1), and a GIF of it
   python -m twolink_ctl.simulate --law ct --seed-solver --format pdf --out seed
       law 1 with the seed's ode23 settings, figures as PDF in seed/
   python -m twolink_ctl.simulate --model results/run.json --out rerun
@@ -530,7 +530,7 @@ def run_command(args, parser, argv):
         if result.diverged:
             console.error(
                 f"law {law.name} diverged at t = {result.diverged_at:.4g} s "
-                f"(a state passed {simulation.DIVERGENCE_LIMIT:g} rad or rad/s); "
+                f"({result.divergence_reason}); "
                 f"the run up to then is in {out}{os.sep}")
     writer = _Writer()
     if len(laws) > 1 and results:

@@ -14,19 +14,21 @@ from .diagram import closed_loop
 from .dynamics import tool_position
 from .errors import SimulationError
 from .files import atomic_writer
-from .scenario import Scenario
+from .scenario import STATE_LIMIT, Scenario
 
 __all__ = ["simulate", "SimulationResult", "DIVERGENCE_LIMIT", "CSV_COLUMNS"]
 
 #: A run is declared diverged once any state (angle [rad], rate [rad/s],
 #: integral [rad s]) exceeds this in magnitude: far beyond any motion the
 #: laws produce when stable (the seed's run stays below 1 rad/s), far below
-#: overflow.
-DIVERGENCE_LIMIT = 1.0e3
+#: overflow.  The initial state must lie inside it.
+DIVERGENCE_LIMIT = STATE_LIMIT
 
-#: ...or once a joint's tracking error has grown by more than half a turn
-#: [rad] beyond the largest initial error: the arm has lost the reference
-#: and is swinging over, whatever it does next.
+#: ...or once a joint's tracking error exceeds what its start can explain by
+#: more than half a turn [rad]: the arm has lost the reference and is
+#: swinging over, whatever it does next.  What the start explains is
+#: ``|e(0)| + |de(0)| / sqrt(Kp)``, a bound on the excursion of a well-damped
+#: error with natural frequency ``sqrt(Kp)``.
 DIVERGENCE_ERROR_GROWTH = np.pi
 
 #: Column names of :meth:`SimulationResult.to_csv`; ``pid`` adds ``eps1, eps2``.
@@ -63,10 +65,14 @@ class SimulationResult:
     diverged : bool
         True if the run was stopped because the loop went unstable: a state
         left ``|x| <= DIVERGENCE_LIMIT``, a tracking error grew by more than
-        ``DIVERGENCE_ERROR_GROWTH`` (half a turn) beyond its initial size,
-        or a value became non-finite.  The arrays end at that time.
+        ``DIVERGENCE_ERROR_GROWTH`` (half a turn) beyond what its initial
+        value explains, or a value became non-finite.  The arrays end at
+        that time.
     diverged_at : float or None
-        Time [s] of divergence.
+        Time [s] at which the bound was crossed (the arrays end at the last
+        sample before it).
+    divergence_reason : str or None
+        Why the run was declared diverged, in words.
     nfev : int or None
         Number of right-hand side evaluations of the closed loop.
     wall_time : float
@@ -87,6 +93,7 @@ class SimulationResult:
     eps: np.ndarray | None = field(repr=False)
     diverged: bool = False
     diverged_at: float | None = None
+    divergence_reason: str | None = None
     nfev: int | None = None
     wall_time: float = 0.0
 
@@ -208,9 +215,14 @@ def simulate(law, scenario=None, **overrides):
         raise SimulationError(
             f"law {law.name}: the solver ({scenario.method}) failed at "
             f"t = {response.time[-1]:.6g} s: {response.message}")
-    diverged = len(response.time) < len(timepts) or \
-        not np.all(np.isfinite(response.outputs))
-    return _result(law, scenario, response, diverged, counter(), wall_time)
+    finite = np.all(np.isfinite(response.outputs), axis=0)
+    if len(response.time) < len(timepts):
+        event = (left_bounds.time, left_bounds.reason)
+    elif not finite.all():
+        event = (response.time[np.argmin(finite)], "a value became infinite or NaN")
+    else:
+        event = (None, None)
+    return _result(law, scenario, response, event, counter(), wall_time)
 
 
 def initial_state(system, scenario):
@@ -226,21 +238,36 @@ def initial_state(system, scenario):
 
 
 def _divergence_event(system, scenario):
-    """A terminal solver event: zero when the loop is declared diverged."""
+    """A terminal solver event: zero when the loop is declared diverged.
+
+    The event remembers, from its last evaluation (the solver's root search
+    ends at the crossing), the time and which bound was crossed.
+    """
     rows = [system.state_labels.index(f"arm_q[{joint}]") for joint in range(2)]
-    q0 = np.asarray(scenario.x0[:2])
-    error_limit = DIVERGENCE_ERROR_GROWTH + np.max(
-        np.abs(scenario.trajectory.desired(0.0)[0] - q0))
+    q_d0, dq_d0, _ = scenario.trajectory.desired(0.0)
+    e0 = np.abs(q_d0 - np.asarray(scenario.x0[:2]))
+    de0 = np.abs(dq_d0 - np.asarray(scenario.x0[2:]))
+    error_limit = DIVERGENCE_ERROR_GROWTH + np.max(e0 + de0 / np.sqrt(scenario.kp))
 
     def margin(t, x):
+        margin.time = t
         if not np.all(np.isfinite(x)):
+            margin.reason = "a value became infinite or NaN"
             return -1.0
         error = np.max(np.abs(scenario.trajectory.desired(t)[0] - x[rows]))
         # Both margins are positive while the run is healthy; the smaller
-        # crosses zero first.  Scaled so that either is a distance in rad.
-        return min(DIVERGENCE_LIMIT - np.max(np.abs(x)), error_limit - error)
+        # crosses zero first.
+        state_margin = DIVERGENCE_LIMIT - np.max(np.abs(x))
+        error_margin = error_limit - error
+        margin.reason = (
+            f"a state passed {DIVERGENCE_LIMIT:g} rad, rad/s or rad s"
+            if state_margin < error_margin else
+            f"a tracking error grew half a turn ({DIVERGENCE_ERROR_GROWTH:.4g} rad) "
+            "beyond what its initial value explains")
+        return min(state_margin, error_margin)
 
     margin.terminal = True
+    margin.time, margin.reason = None, None
     return margin
 
 
@@ -258,7 +285,9 @@ def _count_evaluations(system):
     return lambda: calls[0]
 
 
-def _result(law, scenario, response, diverged, nfev, wall_time):
+def _result(law, scenario, response, event, nfev, wall_time):
+    diverged_at, reason = event
+    diverged = diverged_at is not None
     outputs = response.outputs
     labels = list(response.output_labels)
 
@@ -279,5 +308,6 @@ def _result(law, scenario, response, diverged, nfev, wall_time):
         q=signal("q"), dq=signal("dq"), q_desired=signal("q_d"),
         dq_desired=signal("dq_d"), e=signal("e"), de=signal("de"),
         tau=signal("tau"), eps=signal("eps"), diverged=diverged,
-        diverged_at=float(t[-1]) if diverged else None, nfev=nfev,
+        diverged_at=None if diverged_at is None else float(diverged_at),
+        divergence_reason=reason, nfev=nfev,
         wall_time=wall_time)
