@@ -52,35 +52,10 @@ result), 2 bad usage or input (nothing written), 130 interrupted.
 """
 
 
-def _prog():
-    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
-    return name if name.startswith("twolink-analyze") else "python -m twolink_ctl.analyze"
-
-
-def _angle(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
-    return value
-
-
-def _count(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
 def build_parser(prog=None):
     """The argument parser of the command line."""
     parser = argparse.ArgumentParser(
-        prog=prog or _prog(),
+        prog=prog or cli.program_name("twolink-analyze", "twolink_ctl.analyze"),
         usage="%(prog)s [--law LAW] [options]",
         description="Linearise the two-link arm's closed loop under a "
                     "computed-torque law (Lewis, Abdallah & Dawson, Example "
@@ -91,10 +66,10 @@ def build_parser(prog=None):
     cli.add_law_argument(parser)
     cli.add_scenario_arguments(parser)
     group = parser.add_argument_group("analysis")
-    group.add_argument("--times", type=_count, default=analysis.DEFAULT_TIMES, metavar="N",
+    group.add_argument("--times", type=cli.positive_whole_argument, default=analysis.DEFAULT_TIMES, metavar="N",
                        help="frozen times over one cycle of the reference, >= 1 "
                             f"(default {analysis.DEFAULT_TIMES})")
-    group.add_argument("--at", type=_angle, nargs=2, action="append", metavar=("Q1", "Q2"),
+    group.add_argument("--at", type=cli.number_argument, nargs=2, action="append", metavar=("Q1", "Q2"),
                        help="also give the loop margins at rest at q = (Q1, Q2) [rad]; "
                             "may be repeated")
     group.add_argument("--simulation-check", action=argparse.BooleanOptionalAction,

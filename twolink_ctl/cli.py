@@ -25,7 +25,8 @@ __all__ = [
     "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED",
     "add_law_argument", "add_scenario_arguments", "scenario_from_args",
     "laws_from_args", "prepare_output_dir", "write_run_record", "run",
-    "stability_warnings", "UsageError", "recorded_laws",
+    "stability_warnings", "UsageError", "number_argument", "whole_argument",
+    "positive_whole_argument", "program_name", "recorded_laws",
 ]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -35,7 +36,8 @@ class UsageError(Exception):
     """A problem with the command line that argparse cannot see itself."""
 
 
-def _number(text):
+def number_argument(text):
+    """argparse type: a finite float, or a one-line error."""
     try:
         value = float(text)
     except ValueError:
@@ -45,11 +47,26 @@ def _number(text):
     return value
 
 
-def _whole(text):
+def whole_argument(text):
+    """argparse type: an int, or a one-line error."""
     try:
         return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+
+
+def positive_whole_argument(text):
+    """argparse type: an int >= 1, or a one-line error."""
+    value = whole_argument(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def program_name(script, module):
+    """How the user started us: the console `script`, else ``python -m module``."""
+    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    return name if name.startswith(script) else f"python -m {module}"
 
 
 def add_law_argument(parser):
@@ -67,27 +84,27 @@ def add_scenario_arguments(parser):
                        help="scenario model file (.toml, or a run.json written "
                             "by an earlier run); default: the built-in Lewis "
                             "Example 3.4-1")
-    group.add_argument("--kp", type=_number, metavar="KP",
+    group.add_argument("--kp", type=number_argument, metavar="KP",
                        help="proportional gain Kp [1/s^2], > 0 (default 100)")
-    group.add_argument("--kv", type=_number, metavar="KV",
+    group.add_argument("--kv", type=number_argument, metavar="KV",
                        help="derivative gain Kv [1/s], > 0 (default 20)")
-    group.add_argument("--ki", type=_number, metavar="KI",
+    group.add_argument("--ki", type=number_argument, metavar="KI",
                        help="integral gain Ki [1/s^3], >= 0, law pid only; "
                             "stable iff Ki < Kp*Kv (default 500)")
-    group.add_argument("--tf", type=_number, metavar="SECONDS",
+    group.add_argument("--tf", type=number_argument, metavar="SECONDS",
                        help="final time [s], > 0 (default 10)")
-    group.add_argument("--samples", type=_whole, metavar="N",
+    group.add_argument("--samples", type=whole_argument, metavar="N",
                        help="output samples on linspace(0, tf, N), >= 2 (default 1000)")
-    group.add_argument("--x0", type=_number, nargs=4,
+    group.add_argument("--x0", type=number_argument, nargs=4,
                        metavar=("Q1", "Q2", "DQ1", "DQ2"),
                        help="initial state [rad, rad, rad/s, rad/s] "
                             "(default 0.1 0 0 0)")
     solver = parser.add_argument_group("solver (default: DOP853, rtol = atol = 1e-10)")
     solver.add_argument("--method", metavar="METHOD",
                         help=f"solve_ivp method: {', '.join(SOLVER_METHODS)}")
-    solver.add_argument("--rtol", type=_number, metavar="RTOL",
+    solver.add_argument("--rtol", type=number_argument, metavar="RTOL",
                         help="relative tolerance, > 0")
-    solver.add_argument("--atol", type=_number, metavar="ATOL",
+    solver.add_argument("--atol", type=number_argument, metavar="ATOL",
                         help="absolute tolerance, > 0")
     solver.add_argument("--seed-solver", action="store_true",
                         help="the seed's MATLAB ode23 settings: RK23, rtol 1e-3, "

@@ -84,15 +84,10 @@ still written), 2 bad usage or input (nothing written), 130 interrupted.
 """
 
 
-def _prog():
-    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
-    return name if name.startswith("twolink-simulate") else "python -m twolink_ctl.simulate"
-
-
 def build_parser(prog=None):
     """The argument parser of the command line."""
     parser = argparse.ArgumentParser(
-        prog=prog or _prog(),
+        prog=prog or cli.program_name("twolink-simulate", "twolink_ctl.simulate"),
         usage="%(prog)s [--law LAW] [options]",
         description=_DESCRIPTION,
         epilog=_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -121,20 +116,10 @@ def build_parser(prog=None):
                              "(default: only write them)")
     output.add_argument("--quiet", "-q", action="store_true",
                         help="print nothing but errors")
-    output.add_argument("--jobs", "-j", type=_positive_whole, metavar="N",
+    output.add_argument("--jobs", "-j", type=cli.positive_whole_argument, metavar="N",
                         help="laws simulated at the same time, in N processes "
                              "(default: one per CPU; 1: one after another)")
     return parser
-
-
-def _positive_whole(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 # -- the summary table ------------------------------------------------------------
