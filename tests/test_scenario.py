@@ -83,5 +83,12 @@ def test_scenario_rejects_bad_values(field, value):
         tc.Scenario().replace(**{field: value})
 
 
+def test_solver_method_near_miss_suggests_the_real_name():
+    with pytest.raises(tc.ParameterError, match=r"'rk45' \(did you mean 'RK45'\?\)"):
+        tc.Scenario(method="rk45")
+    with pytest.raises(tc.ParameterError, match=r"did you mean 'DOP853'"):
+        tc.Scenario(method="DOP835")
+
+
 def test_error_type_is_a_value_error():
     assert issubclass(tc.ParameterError, ValueError)

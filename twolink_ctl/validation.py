@@ -96,6 +96,11 @@ def finite_vector(field, value, length):
 
 
 def suggest(name, choices):
-    """Return ``" (did you mean 'x'?)"`` for a near miss of `name`, else ``""``."""
-    close = difflib.get_close_matches(str(name), list(choices), n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else ""
+    """Return ``" (did you mean 'x'?)"`` for a near miss of `name`, else ``""``.
+
+    Case is ignored in the comparison (``rk45`` suggests ``RK45``).
+    """
+    choices = list(choices)
+    by_lower = {str(choice).lower(): choice for choice in choices}
+    close = difflib.get_close_matches(str(name).lower(), list(by_lower), n=1, cutoff=0.6)
+    return f" (did you mean '{by_lower[close[0]]}'?)" if close else ""
