@@ -22,7 +22,6 @@ import warnings
 from pathlib import Path
 
 import control as ct
-import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 

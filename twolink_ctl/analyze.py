@@ -215,20 +215,13 @@ def main(argv=None):
     :class:`SystemExit`, so it can be called from Python and tests.
     """
     parser = build_parser()
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            # A terminal gets one-line messages, not Python warnings with
-            # file names and source lines.
-            warnings.simplefilter("always")
-            status = cli.run(parser, lambda args: run_command(args, parser, argv), argv)
-        _report_warnings(parser.prog, caught)
-        return status
-    except SystemExit as exit:  # argparse: --help, or a usage error
-        return exit.code if isinstance(exit.code, int) else cli.EXIT_USAGE
-    except BrokenPipeError:  # stdout closed early, e.g. piped into `head`
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return cli.EXIT_OK
+    with warnings.catch_warnings(record=True) as caught:
+        # A terminal gets one-line messages, not Python warnings with
+        # file names and source lines.
+        warnings.simplefilter("always")
+        status = cli.run(parser, lambda args: run_command(args, parser, argv), argv)
+    _report_warnings(parser.prog, caught)
+    return status
 
 
 def _report_warnings(prog, caught):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import sys
 import tempfile
@@ -248,14 +249,20 @@ def write_run_record(out_dir, scenario, laws, command, extra=None):
 def run(parser, body, argv=None):
     """Parse `argv` with `parser`, call ``body(args)``, and map errors to exits.
 
-    `body` returns an exit status.  A :class:`~twolink_ctl.ParameterError`
-    or :class:`UsageError` becomes ``prog: error: message`` and exit 2, a
+    `body` returns an exit status, and so does this function, instead of
+    raising :class:`SystemExit` (argparse's ``--help`` and usage errors
+    included), so that a command can be called from Python and tests.  A
+    :class:`~twolink_ctl.ParameterError` or :class:`UsageError` becomes
+    ``prog: error: message`` and exit 2, a
     :class:`~twolink_ctl.SimulationError` a message and exit 1, Ctrl-C a
-    one-line note and exit 130.  No traceback reaches the user.
+    one-line note and exit 130, a closed standard output (piped into
+    ``head``) a quiet exit 0.  No traceback reaches the user.
     """
-    args = parser.parse_args(argv)
     try:
+        args = parser.parse_args(argv)
         return body(args)
+    except SystemExit as exit:
+        return exit.code if isinstance(exit.code, int) else EXIT_USAGE
     except (ParameterError, UsageError) as err:
         parser.print_usage(sys.stderr)
         print(f"{parser.prog}: error: {err}", file=sys.stderr)
@@ -266,3 +273,8 @@ def run(parser, body, argv=None):
     except KeyboardInterrupt:
         print(f"{parser.prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # Point stdout at /dev/null so that flushing it at exit is silent.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_OK

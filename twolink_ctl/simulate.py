@@ -546,18 +546,11 @@ def main(argv=None):
     :class:`SystemExit`, so it can be called from Python and tests.
     """
     parser = build_parser()
-    try:
-        with warnings.catch_warnings():
-            # NumPy's and matplotlib's warnings are not for a student's
-            # terminal; the solver's advice is reported by run_law.
-            warnings.simplefilter("ignore")
-            return cli.run(parser, lambda args: run_command(args, parser, argv), argv)
-    except SystemExit as exit:  # argparse: --help, or a usage error
-        return exit.code if isinstance(exit.code, int) else cli.EXIT_USAGE
-    except BrokenPipeError:  # stdout closed early, e.g. piped into `head`
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return cli.EXIT_OK
+    with warnings.catch_warnings():
+        # NumPy's and matplotlib's warnings are not for a student's
+        # terminal; the solver's advice is reported by run_law.
+        warnings.simplefilter("ignore")
+        return cli.run(parser, lambda args: run_command(args, parser, argv), argv)
 
 
 def solver_notes(caught):
