@@ -110,7 +110,7 @@ def analysis_report():
     for law in tc.LAWS:
         rest = analysis.rest_analysis(law)
         along = analysis.frozen_time_analysis(law)
-        lines.append(f"{law:<11}{_pole_list(rest.poles[0]):<39}{along.max_real_part:>9.4f}"
+        lines.append(f"{law:<11}{analysis.format_poles(rest.poles[0]):<39}{along.max_real_part:>9.4f}"
                      f"{along.min_damping:>9.4f}  {along.verdict}")
     lines += ["", "Loop margins at the joint torques, at rest q = (0, 0), one loop at a time",
               "", f"{'law':<11}{'joint':>5}{'gain m.':>9}{'phase m.':>11}"
@@ -145,29 +145,6 @@ def analysis_figures():
     folder.mkdir(exist_ok=True)
     for law in ("ct", "pid"):
         analysis_plots.save_figures(analysis.analyze(law), folder)
-
-
-def _pole_list(poles, digits=4):
-    """``"-10 (x4)"``, ``"-2.174 +/- 5.217j"``: poles grouped at `digits` decimals.
-
-    A repeated pole comes out of an eigenvalue solver split by about the
-    square root of the rounding error (1e-5 here), so poles are grouped
-    after rounding and conjugate pairs are written once.
-    """
-    import numpy as np
-
-    groups = {}
-    for p in poles:
-        key = (round(float(p.real), digits), round(abs(float(p.imag)), digits))
-        groups[key] = groups.get(key, 0) + 1
-    parts = []
-    for (re, im), count in sorted(groups.items()):
-        if im == 0:
-            parts.append(f"{re:.4g}" + (f" (x{count})" if count > 1 else ""))
-        else:
-            pairs = count // 2
-            parts.append(f"{re:.4g} +/- {im:.4g}j" + (f" (x{pairs})" if pairs > 1 else ""))
-    return ", ".join(parts)
 
 
 def main():
