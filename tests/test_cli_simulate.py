@@ -440,6 +440,31 @@ def test_entry_point_runs_from_any_folder_without_a_traceback(tmp_path):
 
 
 @pytest.mark.skipif(os.name != "posix", reason="sends SIGINT")
+def test_ctrl_c_while_the_command_is_still_importing(tmp_path):
+    """A Ctrl-C in the first second (python-control still importing) is one line too."""
+    process = subprocess.Popen(_command("--no-plots", "--out", "res"), cwd=tmp_path,
+                               env=_environment(), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(0.3)  # the interpreter is up; the package takes ~1 s to import
+        process.send_signal(signal.SIGINT)
+        stdout, stderr = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert process.returncode == 130, (stdout, stderr)
+    assert stderr == f"{PROG}: interrupted\n"
+    assert not (tmp_path / "res").exists() or not [
+        p for p in (tmp_path / "res").iterdir() if p.suffix == ".part"]
+
+
+def test_importing_the_package_leaves_ctrl_c_alone():
+    code = ("import signal, twolink_ctl; "
+            "print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=_environment(), check=True).stdout
+    assert out.strip() == "True"
+
+
 def test_entry_point_ctrl_c_prints_one_line_and_exits_130(tmp_path):
     process = subprocess.Popen(_command("--no-plots", "--out", "res"), cwd=tmp_path,
                                env=_environment(), stdout=subprocess.PIPE,

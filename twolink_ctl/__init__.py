@@ -11,6 +11,10 @@ and simulated with :func:`control.input_output_response`.
 (2, 1000)
 """
 
+from ._startup import quiet_interrupts as _quiet_interrupts
+
+_quiet_interrupts()
+
 from .controllers import LAWS, Gains, Law, commanded_torque, controller_system, get_law
 from .diagram import blocks, closed_loop
 from .dynamics import (ArmParams, coriolis_matrix, coriolis_vector,

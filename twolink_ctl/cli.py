@@ -17,6 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from ._startup import restore_interrupts
 from .controllers import LAWS, get_law
 from .errors import ParameterError, SimulationError
 from .files import atomic_writer
@@ -259,6 +260,7 @@ def run(parser, body, argv=None):
     ``head``) a quiet exit 0.  No traceback reaches the user.
     """
     try:
+        restore_interrupts()  # from here on, KeyboardInterrupt is caught below
         args = parser.parse_args(argv)
         return body(args)
     except SystemExit as exit:
