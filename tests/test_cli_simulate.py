@@ -339,7 +339,7 @@ BAD_INPUT = [
     (["--model", "{tmp}"], "model file is a directory"),
     (["--model", "{typo}"], "typo.toml, line 26: unknown key gains.kvv (did you mean 'kv'?)"),
     (["--model", "{negative_mass}"], "mass.toml, line 7: arm.m1 must be positive, got -1.0"),
-    (["--model", "{not_toml}"], "not_toml.toml: not valid TOML"),
+    (["--model", "{not_toml}"], "not_toml.toml, line 1: not valid TOML"),
     (["--model", "{bad_record}"], "run.json: unknown control law 'computed'"),
     (["--out", "{a_file}"], "output folder '{a_file}' is a file, not a folder"),
     (["--out", "{a_file}/results"], "cannot write to output folder"),

@@ -55,7 +55,7 @@ def _edit(tmp_path, old, new):
     ('method = "DOP853"', 'method = "DOP54"', r"unknown solver method 'DOP54'"),
     ("[gains]", "[gain]", r"unknown section \[gain\] \(did you mean 'gains'\?\)"),
     ("tf = 10.0", "", r"missing key simulation\.tf"),
-    ("ki = 500.0", "ki = 500.0\nki = 1.0", r"not valid TOML"),
+    ("ki = 500.0", "ki = 500.0\nki = 1.0", r"line \d+: not valid TOML"),
 ])
 def test_bad_model_files_name_the_key_and_the_file(tmp_path, old, new, pattern):
     path = _edit(tmp_path, old, new)

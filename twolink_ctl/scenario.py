@@ -269,8 +269,12 @@ class Scenario:
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
+            # tomllib gives the position only in its message before Python
+            # 3.14 (tomli also as .lineno): read it from there, the same way
+            # on every version.
+            where = re.search(r"at line (\d+)", str(err))
             raise ParameterError(f"not valid TOML: {err}", source=str(path),
-                                 line=getattr(err, "lineno", None)) from None
+                                 line=int(where.group(1)) if where else None) from None
         return cls.from_dict(data, source=str(path), text=text)
 
     @classmethod
