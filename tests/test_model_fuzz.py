@@ -10,6 +10,11 @@ from hypothesis import strategies as st
 import twolink_ctl as tc
 from twolink_ctl.scenario import _SCHEMA
 
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
 SETTINGS = settings(max_examples=300, deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture,
                                            HealthCheck.too_slow])
@@ -109,8 +114,8 @@ def test_generated_model_files(tmp_path, doc):
     path = tmp_path / "fuzz.toml"
     text = toml_document(doc)
     try:
-        __import__("tomllib").loads(text)
-    except Exception:
+        tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
         assume(False)  # the generator wrote invalid TOML; not what is tested here
     path.write_text(text)
     check(path)
