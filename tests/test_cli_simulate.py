@@ -284,14 +284,14 @@ def test_ctrl_c_stops_with_one_line_and_130_keeping_finished_files(tmp_path, mon
         return real(law, scenario, **overrides)
 
     monkeypatch.setattr(simulation, "simulate", interrupted_at_the_second_law)
+    # One law after another, so that what is finished before the stop is
+    # fixed (in parallel, later laws may finish first; the Ctrl-C of a whole
+    # parallel run is test_entry_point_ctrl_c_prints_one_line_and_exits_130).
     status, _, stderr = run_main("--tf", "0.5", "--samples", "26", "--no-plots",
-                                 "--out", tmp_path)
+                                 "--jobs", "1", "--out", tmp_path)
     assert status == 130
     assert stderr == f"{PROG}: interrupted\n"
-    written = {p.name for p in tmp_path.iterdir()}
-    assert {"ct.csv", "run.json"} <= written and "ct-gravity.csv" not in written
-    # (pd-gravity may have finished in a parallel worker before the stop)
-    assert written <= {"ct.csv", "run.json", "pd-gravity.csv"}
+    assert {p.name for p in tmp_path.iterdir()} == {"ct.csv", "run.json"}
 
 
 def test_solver_advice_is_one_line_not_a_python_warning(tmp_path):
@@ -439,22 +439,36 @@ def test_entry_point_runs_from_any_folder_without_a_traceback(tmp_path):
         assert (out / f"ct_{name}.pdf").read_bytes().startswith(b"%PDF")
 
 
-@pytest.mark.skipif(os.name != "posix", reason="sends SIGINT")
-def test_ctrl_c_while_the_command_is_still_importing(tmp_path):
-    """A Ctrl-C in the first second (python-control still importing) is one line too."""
+def _interrupt(tmp_path, wait):
+    """Start the command in `tmp_path`, call ``wait(process)``, send Ctrl-C.
+
+    Returns ``(returncode, stdout, stderr)``.
+    """
     process = subprocess.Popen(_command("--no-plots", "--out", "res"), cwd=tmp_path,
                                env=_environment(), stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(0.3)  # the interpreter is up; the package takes ~1 s to import
+        wait(process)
         process.send_signal(signal.SIGINT)
         stdout, stderr = process.communicate(timeout=60)
     finally:
         process.kill()
-    assert process.returncode == 130, (stdout, stderr)
+    return process.returncode, stdout, stderr
+
+
+def _leftover_temporaries(folder):
+    return [p for p in folder.iterdir() if p.suffix == ".part" or p.name.startswith(".")] \
+        if folder.exists() else []
+
+
+@pytest.mark.skipif(os.name != "posix", reason="sends SIGINT")
+def test_ctrl_c_while_the_command_is_still_importing(tmp_path):
+    """A Ctrl-C in the first second (python-control still importing) is one line too."""
+    # The interpreter is up after 0.3 s; the package takes ~1 s to import.
+    status, stdout, stderr = _interrupt(tmp_path, lambda process: time.sleep(0.3))
+    assert status == 130, (stdout, stderr)
     assert stderr == f"{PROG}: interrupted\n"
-    assert not (tmp_path / "res").exists() or not [
-        p for p in (tmp_path / "res").iterdir() if p.suffix == ".part"]
+    assert not _leftover_temporaries(tmp_path / "res")
 
 
 def test_importing_the_package_leaves_ctrl_c_alone():
@@ -465,21 +479,18 @@ def test_importing_the_package_leaves_ctrl_c_alone():
     assert out.strip() == "True"
 
 
+def _run_under_way(process):
+    # Wait for the table's first heading: the run is under way.
+    deadline = time.monotonic() + 60
+    while not process.stdout.readline().startswith("law ") and \
+            time.monotonic() < deadline:
+        pass
+
+
+@pytest.mark.skipif(os.name != "posix", reason="sends SIGINT")
 def test_entry_point_ctrl_c_prints_one_line_and_exits_130(tmp_path):
-    process = subprocess.Popen(_command("--no-plots", "--out", "res"), cwd=tmp_path,
-                               env=_environment(), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-    try:
-        # Wait for the table's first heading: the run is under way.
-        deadline = time.monotonic() + 60
-        while not process.stdout.readline().startswith("law ") and \
-                time.monotonic() < deadline:
-            pass
-        process.send_signal(signal.SIGINT)
-        stdout, stderr = process.communicate(timeout=60)
-    finally:
-        process.kill()
-    assert process.returncode == 130, (stdout, stderr)
+    status, stdout, stderr = _interrupt(tmp_path, _run_under_way)
+    assert status == 130, (stdout, stderr)
     assert stderr == f"{PROG}: interrupted\n"
-    assert not [p for p in (tmp_path / "res").iterdir() if p.suffix == ".part"
-                or p.name.startswith(".")]
+    assert (tmp_path / "res").is_dir()
+    assert not _leftover_temporaries(tmp_path / "res")
