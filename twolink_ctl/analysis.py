@@ -551,6 +551,13 @@ class JointMargins:
     phase_crossover_rad_s: float
 
     @property
+    def gain_margin_kind(self):
+        """``"lower"`` (below 1), ``"upper"``, or ``""`` when infinite."""
+        if not math.isfinite(self.gain_margin):
+            return ""
+        return "lower" if self.gain_margin < 1 else "upper"
+
+    @property
     def gain_margin_db(self):
         """The gain margin in dB (negative for a lower margin)."""
         return 20 * math.log10(self.gain_margin) if self.gain_margin > 0 else -math.inf
@@ -1373,7 +1380,7 @@ def _margin_rows(margins):
     rows = []
     for j, m in enumerate(margins.joints):
         gm = m.gain_margin
-        kind = "" if not np.isfinite(gm) else (" (lower)" if gm < 1 else " (upper)")
+        kind = f" ({m.gain_margin_kind})" if m.gain_margin_kind else ""
         rows.append([f"joint {j + 1}", format_number(gm) + kind,
                      format_number(m.gain_margin_db, 4) if np.isfinite(gm) else "inf",
                      format_number(m.phase_margin_deg), format_number(m.gain_crossover_rad_s),

@@ -93,7 +93,7 @@ def build_parser(prog=None):
 
 def _margin_line(name, m):
     gm = m.gain_margin
-    kind = "" if not math.isfinite(gm) else (" (lower)" if gm < 1 else "")
+    kind = " (lower)" if m.gain_margin_kind == "lower" else ""
     db = f"{m.gain_margin_db:7.2f}" if math.isfinite(gm) and gm > 0 else "    inf"
     return (f"    {name:<9}{analysis.format_number(gm) + kind:>14}{db:>9}"
             f"{analysis.format_number(m.phase_margin_deg):>11}"
