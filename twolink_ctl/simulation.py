@@ -151,8 +151,9 @@ class SimulationResult:
             (tuple, per joint [N m]).
         """
         abs_e = np.abs(self.e)
-        last_half = self.t >= self.t[-1] / 2 if self.diverged else \
-            self.t >= self.scenario.tf / 2
+        # The second half of what was computed: t >= tf/2 for a complete
+        # run (linspace ends at tf), of the part before a divergence otherwise.
+        last_half = self.t >= self.t[-1] / 2
         return {
             "max_error": float(abs_e.max()),
             "max_error_last_half": float(abs_e[:, last_half].max()),
@@ -215,14 +216,8 @@ def simulate(law, scenario=None, **overrides):
         raise SimulationError(
             f"law {law.name}: the solver ({scenario.method}) failed at "
             f"t = {response.time[-1]:.6g} s: {response.message}")
-    finite = np.all(np.isfinite(response.outputs), axis=0)
-    if len(response.time) < len(timepts):
-        event = (left_bounds.time, left_bounds.reason)
-    elif not finite.all():
-        event = (response.time[np.argmin(finite)], "a value became infinite or NaN")
-    else:
-        event = (None, None)
-    return _result(law, scenario, response, event, counter(), wall_time)
+    return _result(law, scenario, response, _stop(response, timepts, left_bounds),
+                   counter(), wall_time)
 
 
 def initial_state(system, scenario):
@@ -285,10 +280,26 @@ def _count_evaluations(system):
     return lambda: calls[0]
 
 
-def _result(law, scenario, response, event, nfev, wall_time):
-    diverged_at, reason = event
+def _stop(response, timepts, event):
+    """``(time, reason, samples to keep)`` of the run.
+
+    Time and reason are None for a run that reached ``tf``.  Only the finite
+    samples are kept: past a blow-up nothing is physical.
+    """
+    finite = np.all(np.isfinite(response.outputs), axis=0)
+    keep = len(response.time) if finite.all() else int(np.argmin(finite))
+    if len(response.time) < len(timepts):
+        return event.time, event.reason, keep
+    if keep < len(response.time):
+        return response.time[keep], "a value became infinite or NaN", keep
+    return None, None, keep
+
+
+def _result(law, scenario, response, stop, nfev, wall_time):
+    diverged_at, reason, keep = stop
     diverged = diverged_at is not None
-    outputs = response.outputs
+    t = np.asarray(response.time)[:keep]
+    outputs = response.outputs[:, :keep]
     labels = list(response.output_labels)
 
     def signal(base):
@@ -297,12 +308,6 @@ def _result(law, scenario, response, event, nfev, wall_time):
         rows = [labels.index(f"{base}[{joint}]") for joint in range(2)]
         return np.asarray(outputs[rows])
 
-    t = np.asarray(response.time)
-    if diverged:
-        # Keep only the finite part: past the blow-up nothing is physical.
-        finite = np.all(np.isfinite(outputs), axis=0)
-        keep = np.argmin(finite) if not finite.all() else len(t)
-        t, outputs = t[:keep], outputs[:, :keep]
     return SimulationResult(
         law=law, scenario=scenario, response=response, t=t,
         q=signal("q"), dq=signal("dq"), q_desired=signal("q_d"),
