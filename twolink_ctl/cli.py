@@ -197,12 +197,13 @@ def prepare_output_dir(path):
 
 
 def stability_warnings(law, scenario):
-    """Warnings, in words, for gains that break the linear stability condition."""
+    """Warnings, in words, for gains that break the linear stability condition.
+
+    ``Kp, Kv > 0`` needs no warning: :class:`~twolink_ctl.Scenario` rejects
+    anything else, so only ``Ki < Kp Kv`` of the PID law is left to check.
+    """
     law = get_law(law)
     notes = []
-    if scenario.kp <= 0 or scenario.kv <= 0:
-        notes.append(f"law {law.name}: Kp = {scenario.kp:g} and Kv = {scenario.kv:g} "
-                     "must both be positive for the error dynamics to be stable")
     if law.integral_action and scenario.ki >= scenario.kp * scenario.kv:
         notes.append(
             f"law {law.name}: Ki = {scenario.ki:g} >= Kp*Kv = "
