@@ -392,13 +392,18 @@ class _Locator:
             message, field=".".join(p for p in (section, key) if p),
             allowed=allowed, source=self.source, line=self.line_of(section, key))
 
-    def locate(self, err):
-        """`err` with its field spelt as in the file, and the file and line."""
+    def locate(self, err, file_name=None):
+        """`err` with its field spelt as in the file, and the file and line.
+
+        `file_name` is the field's name in the file; by default the
+        scenario field's name mapped through ``_FILE_KEYS``.
+        """
         if err.source is not None:
             return err
         name = err.field or ""
-        base, bracket, index = name.partition("[")
-        file_name = _FILE_KEYS.get(base, base) + bracket + index
+        if file_name is None:
+            base, bracket, index = name.partition("[")
+            file_name = _FILE_KEYS.get(base, base) + bracket + index
         reason = err.reason
         if name and reason.startswith(name):
             reason = file_name + reason[len(name):]
@@ -416,8 +421,4 @@ class _Locator:
             name = err.field or ""
             if not name.startswith(section + "."):
                 name = f"{section}.{name}"
-            reason = err.reason
-            if err.field and reason.startswith(err.field):
-                reason = name + reason[len(err.field):]
-            raise self.locate(ParameterError(
-                reason, field=name, value=err.value, allowed=err.allowed)) from None
+            raise self.locate(err, name) from None
