@@ -7,7 +7,8 @@ import pytest
 
 import twolink_ctl as tc
 
-LAW_NAMES = ("ct", "ct-gravity", "pd-gravity", "pid")
+#: Every registered law: a law added to the registry is tested without editing a list.
+LAW_NAMES = tuple(tc.LAWS)
 
 
 @pytest.fixture(scope="session")

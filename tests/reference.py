@@ -1,7 +1,7 @@
 """An independent, flat implementation of Lewis Example 3.4-1.
 
 Written from SPEC.md's equations without any of twolink_ctl's code, as one
-right-hand side per law in the seed's style, and integrated at tight
+right-hand side per law in the style of the original MATLAB solution, and integrated at tight
 tolerance.  The tests compare the block-diagram model against it.
 """
 
@@ -10,7 +10,7 @@ from math import cos, pi, sin
 import numpy as np
 from scipy.integrate import solve_ivp
 
-LAW_NUMBER = {"ct": 1, "ct-gravity": 2, "pd-gravity": 3, "pid": 4}
+LAW_NUMBER = {"ct": 1, "ct-gravity": 2, "pd-gravity": 3, "pid": 4, "pd": 5}
 
 
 def desired(t, amp1=0.1, amp2=0.1, per=1.0):
@@ -42,6 +42,8 @@ def flat_rhs(option, kp=100.0, kv=20.0, ki=500.0, plant=(1.0, 1.0, 1.0, 1.0, 9.8
         e = (qd[0] - x[0], qd[1] - x[1])
         ep = (qdp[0] - x[2], qdp[1] - x[3])
         m11, m12, m22, v1, v2, g1, g2 = terms(model, x)
+        if option == 5:  # PD + gravity, no inertia matrix (Takegaki-Arimoto)
+            return (kp * e[0] + kv * ep[0] + g1, kp * e[1] + kv * ep[1] + g2), e
         if option in (1, 2):
             s1 = qdpp[0] + kv * ep[0] + kp * e[0]
             s2 = qdpp[1] + kv * ep[1] + kp * e[1]

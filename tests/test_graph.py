@@ -24,12 +24,12 @@ def block_edges(system):
 def test_pid_wiring_is_the_textbook_diagram():
     # The PID loop of SPEC.md, wire by wire: reference and plant feed the two
     # error junctions, the error feeds the integrator, everything the law
-    # reads feeds the controller, and the torque drives the arm.
+    # reads (q, e, de, eps; not dq) feeds the controller, and the torque drives the arm.
     expected = {
         ("trajectory", "q_d", "tracking_error"), ("arm", "q", "tracking_error"),
         ("trajectory", "dq_d", "rate_error"), ("arm", "dq", "rate_error"),
         ("tracking_error", "e", "integrator"),
-        ("arm", "q", "controller"), ("arm", "dq", "controller"),
+        ("arm", "q", "controller"),
         ("tracking_error", "e", "controller"), ("rate_error", "de", "controller"),
         ("integrator", "eps", "controller"),
         ("controller", "tau", "arm"),

@@ -64,9 +64,9 @@ def test_model_mismatch_breaks_the_exact_cancellation():
     assert np.max(np.abs(r.e[:, r.t > 3])) > 1e-4  # no longer decays to zero
 
 
-def test_seed_solver_settings_reproduce_the_seed_within_its_accuracy(references):
+def test_matlab_ode23_settings_reproduce_the_original_within_its_accuracy(references):
     for law in ("ct", "pid"):
-        r = tc.simulate(law, **tc.SEED_SOLVER)
+        r = tc.simulate(law, **tc.MATLAB_ODE23)
         assert r.scenario.method == "RK23" and r.scenario.rtol == 1e-3
         err = np.max(np.abs(r.q - references[law]["q"]))
         # ode23's own error at RelTol 1e-3: visible, but well below the signal.
@@ -141,7 +141,9 @@ def test_unstable_integral_gain_is_reported_as_divergence(ki):
 def test_run_to_the_state_bound_says_so():
     """Ki = 1e8: poles near +230 1/s, rates pass 1000 rad/s before angles pass pi."""
     r = tc.simulate("pid", ki=1e8, tf=1.0, samples=101)
-    assert r.diverged and "passed 1000" in r.divergence_reason
+    limit, _ = tc.simulation.divergence_bounds(r.scenario)
+    assert 1000 < limit < 1100  # the limit scales with the run: ~1018 here
+    assert r.diverged and f"passed {limit:.4g}" in r.divergence_reason
 
 
 def test_large_initial_rate_error_of_a_stable_loop_is_not_divergence():

@@ -15,30 +15,32 @@ from ._startup import quiet_interrupts as _quiet_interrupts
 
 _quiet_interrupts()
 
-from .controllers import LAWS, Gains, Law, commanded_torque, controller_system, get_law
-from .diagram import blocks, closed_loop
+from .laws import LAWS, SIGNALS_A_LAW_READS, Gains, Law, get_law, load_law, register_law
+from .trajectories import (TRAJECTORIES, Circle, Quintic, Sinusoid, SinusoidTrajectory,
+                           register_trajectory, trajectory_from_dict)
+from .blocks import arm_system, controller_system, integrator_system, trajectory_system
+from .diagram import blocks, closed_loop, scenario_params
 from .dynamics import (ArmParams, coriolis_matrix, coriolis_vector,
                        elbow_position, forward_dynamics, gravity_torque,
                        inverse_dynamics, kinetic_energy, mass_matrix,
                        nonlinear_torque, potential_energy, tool_jacobian,
                        tool_position, total_energy)
-from .arm import arm_system
 from .errors import ParameterError, SimulationError
 from .graph import diagram_dot
-from .integrator import integrator_system
-from .scenario import SEED_SOLVER, Scenario
+from .scenario import MATLAB_ODE23, Scenario
 from .simulation import SimulationResult, simulate
-from .trajectory import SinusoidTrajectory, trajectory_system
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
-    "ArmParams", "Gains", "LAWS", "Law", "ParameterError", "SEED_SOLVER",
-    "Scenario", "SimulationError", "SimulationResult", "SinusoidTrajectory",
-    "arm_system", "blocks", "closed_loop", "commanded_torque",
-    "controller_system", "coriolis_matrix", "coriolis_vector", "diagram_dot",
-    "elbow_position", "forward_dynamics", "get_law", "gravity_torque",
-    "integrator_system", "inverse_dynamics", "kinetic_energy", "mass_matrix",
-    "nonlinear_torque", "potential_energy", "simulate", "tool_jacobian",
-    "tool_position", "total_energy", "trajectory_system",
+    "ArmParams", "Circle", "Gains", "LAWS", "Law", "MATLAB_ODE23", "ParameterError",
+    "Quintic", "SIGNALS_A_LAW_READS", "Scenario", "SimulationError",
+    "SimulationResult", "Sinusoid", "SinusoidTrajectory", "TRAJECTORIES",
+    "arm_system", "blocks", "closed_loop", "controller_system", "coriolis_matrix",
+    "coriolis_vector", "diagram_dot", "elbow_position", "forward_dynamics",
+    "get_law", "gravity_torque", "integrator_system", "inverse_dynamics",
+    "kinetic_energy", "load_law", "mass_matrix", "nonlinear_torque",
+    "potential_energy", "register_law", "register_trajectory", "scenario_params",
+    "simulate", "tool_jacobian", "tool_position", "total_energy",
+    "trajectory_from_dict", "trajectory_system",
 ]

@@ -78,7 +78,7 @@ import control as ct
 import numpy as np
 from scipy import optimize
 
-from .controllers import Law, get_law
+from .laws import Law, get_law
 from .diagram import blocks, closed_loop
 from .errors import ParameterError
 from .scenario import Scenario
@@ -1350,7 +1350,7 @@ def _trajectory_section(analysis, rows_wanted=10):
                      f"{along.min_dampings[k]:.4g}",
                      format_poles(along.poles[k])])
     period = analysis.scenario.trajectory.cycle_time
-    feedforward = "" if analysis.law.acceleration_feedforward else (
+    feedforward = "" if analysis.law.feeds_forward else (
         " This law has no acceleration feed-forward, so the arm does not "
         "follow the reference exactly: the linearisation is taken at the desired "
         "state, which the real motion only approaches.")

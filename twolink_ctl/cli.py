@@ -18,10 +18,10 @@ import tempfile
 from pathlib import Path
 
 from ._startup import restore_interrupts
-from .controllers import LAWS, get_law
+from .laws import LAWS, get_law
 from .errors import ParameterError, SimulationError
 from .files import atomic_writer
-from .scenario import SEED_SOLVER, SOLVER_METHODS, Scenario
+from .scenario import MATLAB_ODE23, SOLVER_METHODS, Scenario
 
 __all__ = [
     "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED",
@@ -135,7 +135,7 @@ def scenario_from_args(args):
         if clash:
             raise UsageError("--seed-solver sets method, rtol and atol; do not "
                              f"also give --{', --'.join(clash)}")
-        overrides.update(SEED_SOLVER)
+        overrides.update(MATLAB_ODE23)
     return scenario.replace(**overrides) if overrides else scenario
 
 

@@ -16,8 +16,14 @@ share a name are connected, as in a Simulink diagram.  For law ``pid``::
           +---------|----------------------------+     +----------------------+
                     +-----------------------------------------------------------+
 
-The ``ddq_d`` wire exists only for the laws with acceleration feed-forward
-(``ct``, ``ct-gravity``), and the ``integrator`` block only for ``pid``.
+The controller reads the signals its law names (``law.reads``); the
+``ddq_d`` wire ends at the controller only for laws that feed it forward
+(``ct``, ``ct-gravity``), and the ``integrator`` block is there only for
+laws with integral action (``pid``).
+
+The diagram's ``params`` are the scenario's values (:func:`scenario_params`);
+pass other ones to :func:`control.input_output_response` or
+:func:`control.linearize` to run the same diagram at other gains or arms.
 
 With ``reference="input"`` the trajectory block is left out and ``q_d``,
 ``dq_d`` (and ``ddq_d``) become inputs of the closed loop: the form used to
@@ -28,17 +34,18 @@ from __future__ import annotations
 
 import control as ct
 
-from .arm import arm_system
-from .controllers import controller_system, get_law
-from .integrator import integrator_system
+from .errors import ParameterError
+
+from .blocks import (arm_params, arm_system, controller_system, integrator_system,
+                     model_params, trajectory_system)
+from .laws import get_law
 from .scenario import Scenario
 from .signals import JOINTS, indexed
-from .trajectory import trajectory_system
 
-__all__ = ["closed_loop", "blocks", "CLOSED_LOOP_OUTPUTS"]
+__all__ = ["closed_loop", "blocks", "scenario_params", "CLOSED_LOOP_OUTPUTS"]
 
 #: Outputs of the closed loop, in order; ``q_d``, ``dq_d`` only when the
-#: trajectory block is in the diagram, ``eps`` only for ``pid``.
+#: trajectory block is in the diagram, ``eps`` only with integral action.
 CLOSED_LOOP_OUTPUTS = ("q", "dq", "q_d", "dq_d", "e", "de", "tau", "eps")
 
 
@@ -58,7 +65,7 @@ def blocks(law, scenario=None, reference="trajectory"):
     list of InputOutputSystem
     """
     law = get_law(law)
-    scenario = Scenario() if scenario is None else scenario
+    scenario = _scenario(scenario)
     parts = []
     if reference == "trajectory":
         parts.append(trajectory_system(scenario.trajectory))
@@ -73,10 +80,37 @@ def blocks(law, scenario=None, reference="trajectory"):
     if law.integral_action:
         parts.append(integrator_system())
     parts += [
-        controller_system(law, scenario.controller_model, scenario.gains),
+        controller_system(law, scenario.model, scenario.gains),
         arm_system(scenario.arm),
     ]
     return parts
+
+
+def scenario_params(scenario=None):
+    """The diagram's ``params`` for `scenario`: every number its blocks read.
+
+    Examples
+    --------
+    >>> p = scenario_params()
+    >>> p["kp"], p["m2"], "model_m2" in p
+    (100.0, 1.0, False)
+    """
+    scenario = _scenario(scenario)
+    params = {"trajectory": scenario.trajectory, "kp": scenario.kp,
+              "kv": scenario.kv, "ki": scenario.ki}
+    params |= arm_params(scenario.arm)
+    if scenario.model is not None:
+        params |= model_params(scenario.model)
+    return params
+
+
+def _scenario(scenario):
+    if scenario is None:
+        return Scenario()
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"scenario must be a Scenario or None, got "
+                             f"{type(scenario).__name__}", field="scenario", value=scenario)
+    return scenario
 
 
 def closed_loop(law, scenario=None, reference="trajectory"):
@@ -85,10 +119,11 @@ def closed_loop(law, scenario=None, reference="trajectory"):
     Parameters
     ----------
     law : str, int or Law
-        ``"ct"``, ``"ct-gravity"``, ``"pd-gravity"``, ``"pid"`` or 1-4.
+        A registered name (``"ct"``, ``"pid"``, ...), a number 1-4,
+        ``"FILE.py:NAME"`` or a :class:`~twolink_ctl.Law`.
     scenario : Scenario, optional
         Arm, controller model, trajectory and gains; Lewis Example 3.4-1 by
-        default.
+        default.  They become the system's ``params`` (:func:`scenario_params`).
     reference : {"trajectory", "input"}
         ``"trajectory"`` (default): the reference generator is a block of
         the diagram, which has no inputs.  ``"input"``: the desired signals
@@ -98,7 +133,7 @@ def closed_loop(law, scenario=None, reference="trajectory"):
     -------
     control.InterconnectedSystem
         Named ``closed_loop[LAW]``.  States: the arm's ``q``, ``dq`` (and
-        the integrator's ``eps`` for ``pid``), prefixed by block name.
+        the integrator's ``eps`` with integral action), prefixed by block name.
         Outputs: ``q, dq, q_d, dq_d, e, de, tau`` (and ``eps``), two
         channels each, named ``q[0]``, ``q[1]``, ...; without ``q_d``,
         ``dq_d`` when ``reference="input"``.
@@ -112,6 +147,7 @@ def closed_loop(law, scenario=None, reference="trajectory"):
     ['arm', 'controller', 'integrator', 'rate_error', 'tracking_error', 'trajectory']
     """
     law = get_law(law)
+    scenario = _scenario(scenario)
     parts = blocks(law, scenario, reference)
     absent = ({"q_d", "dq_d"} if reference == "input" else set()) | \
         (set() if law.integral_action else {"eps"})
@@ -119,16 +155,16 @@ def closed_loop(law, scenario=None, reference="trajectory"):
     outlist = [name for base in outputs for name in indexed(base)]
     inplist = []
     if reference == "input":
-        desired = ["q_d", "dq_d"] + (["ddq_d"] if law.acceleration_feedforward else [])
+        desired = ["q_d", "dq_d"] + (["ddq_d"] if law.feeds_forward else [])
         inplist = [name for base in desired for name in indexed(base)]
     # A law without feed-forward leaves the generator's ddq_d unconnected
     # on purpose; say so, rather than silence the check for every signal.
     unused = []
-    if reference == "trajectory" and not law.acceleration_feedforward:
+    if reference == "trajectory" and not law.feeds_forward:
         unused = [f"trajectory.{name}" for name in indexed("ddq_d")]
     # Names are the wiring: with no explicit connection list, interconnect
     # joins every input to the output of the same name.
     return ct.interconnect(
         parts, inplist=inplist, outlist=outlist, inputs=inplist,
         outputs=outlist, name=f"closed_loop[{law.name}]",
-        check_unused=True, ignore_outputs=unused)
+        check_unused=True, ignore_outputs=unused, params=scenario_params(scenario))

@@ -25,14 +25,19 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .validation import positive_number
+from .validation import bounded_number
 
 __all__ = [
-    "ArmParams", "mass_matrix", "coriolis_matrix", "coriolis_vector",
+    "ArmParams", "ARM_FIELDS", "ARM_RANGES", "mass_matrix", "coriolis_matrix", "coriolis_vector",
     "gravity_torque", "nonlinear_torque", "forward_dynamics",
     "inverse_dynamics", "tool_position", "elbow_position", "tool_jacobian", "kinetic_energy",
     "potential_energy", "total_energy",
 ]
+
+
+#: Plausible range of each arm parameter: (low, high) in kg, m or m/s^2.
+ARM_RANGES = {"m1": (1e-3, 1e3), "m2": (1e-3, 1e3), "a1": (1e-3, 1e2),
+              "a2": (1e-3, 1e2), "g": (1e-3, 1e3)}
 
 
 @dataclass(frozen=True)
@@ -45,11 +50,15 @@ class ArmParams:
     Parameters
     ----------
     m1, m2 : float
-        Point masses at the ends of link 1 and link 2 [kg], > 0.
+        Point masses at the ends of link 1 and link 2 [kg], 1e-3 to 1e3.
     a1, a2 : float
-        Link lengths [m], > 0.
+        Link lengths [m], 1e-3 to 1e2.
     g : float
-        Gravitational acceleration [m/s^2], > 0.
+        Gravitational acceleration [m/s^2], 1e-3 to 1e3.
+
+    The ranges (:data:`ARM_RANGES`) hold every arm a study would build and
+    keep the equations far from overflow and from stiffness no solver can
+    step through.
 
     Examples
     --------
@@ -65,11 +74,15 @@ class ArmParams:
 
     def __post_init__(self):
         for name, value in asdict(self).items():
-            object.__setattr__(self, name, positive_number(name, value))
+            object.__setattr__(self, name, bounded_number(name, value, *ARM_RANGES[name]))
 
     def to_dict(self):
         """Return the parameters as a plain ``dict`` of floats."""
         return asdict(self)
+
+
+#: The names of the arm's parameters, in order.
+ARM_FIELDS = tuple(ARM_RANGES)
 
 
 def mass_matrix(q, arm):

@@ -1,10 +1,11 @@
-"""One simulation run, as data: :class:`Scenario` and its model files.
+"""One simulation run, as data: :class:`Scenario`.
 
-``Scenario()`` is Lewis, Abdallah & Dawson's Example 3.4-1 as the seed runs
-it, with an accurate solver.  A model file (TOML) holds the same fields;
+``Scenario()`` is Lewis, Abdallah & Dawson's Example 3.4-1 as the original
+MATLAB solution runs it, with an accurate solver.  A model file (TOML) holds
+the same fields (:mod:`twolink_ctl.modelfile` reads and writes them);
 ``models/lewis_3_4_1.toml`` in the source tree is the default written out::
 
-    [arm]                 # the real arm
+    [arm]                 # the real arm; keys left out are Example 3.4-1's
     m1 = 1.0              # kg
     m2 = 1.0              # kg
     a1 = 1.0              # m
@@ -12,16 +13,17 @@ it, with an accurate solver.  A model file (TOML) holds the same fields;
     g = 9.8               # m/s^2
 
     [model]               # optional: the arm the controller believes in
-    ...                   # (same keys as [arm]; omitted = the real arm)
+    m2 = 1.2              # (same keys as [arm]; keys left out = the real arm's)
 
     [trajectory]
+    kind = "sinusoid"       # or "quintic", "circle" (twolink_ctl.trajectories)
     amplitude = [0.1, 0.1]  # rad
     period = 1.0            # s
 
     [gains]
     kp = 100.0            # 1/s^2
     kv = 20.0             # 1/s
-    ki = 500.0            # 1/s^3 (pid only)
+    ki = 500.0            # 1/s^3 (laws with integral action)
 
     [initial_state]
     q = [0.1, 0.0]        # rad
@@ -33,55 +35,62 @@ it, with an accurate solver.  A model file (TOML) holds the same fields;
     method = "DOP853"     # any scipy.integrate.solve_ivp method
     rtol = 1e-10
     atol = 1e-10
+    max_steps = 2000000   # optional: budget of right-hand-side calls
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
-import re
 from dataclasses import dataclass, field
-from pathlib import Path
 
-from .controllers import Gains
-from .dynamics import ArmParams
+from . import modelfile
+from .dynamics import ARM_FIELDS, ArmParams
 from .errors import ParameterError
-from .trajectory import SinusoidTrajectory
-from .validation import (finite_vector, positive_number, suggest,
-                         whole_number)
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
+from .laws import Gains
+from .trajectories import Sinusoid, is_trajectory, trajectory_from_dict
+from .validation import bounded_number, finite_vector, suggest, whole_number
 
 __all__ = ["Scenario", "SOLVER_METHODS", "DEFAULT_METHOD", "DEFAULT_RTOL",
-           "DEFAULT_ATOL", "SEED_SOLVER"]
+           "DEFAULT_ATOL", "MATLAB_ODE23", "STATE_LIMIT", "MAX_SAMPLES",
+           "MAX_STEPS", "TF_RANGE", "RTOL_RANGE", "ATOL_RANGE"]
 
 #: Methods of :func:`scipy.integrate.solve_ivp` accepted as ``method``.
 SOLVER_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 
 # Chosen by measurement against an independent flat model integrated by
-# DOP853 at rtol = atol = 1e-13 (tests/benchmarks/solver_accuracy.py): over
-# the four laws the worst angle error is 1.5e-11 rad and the worst torque
-# error 1.4e-8 N m, five orders inside the promised 1e-6 rad and 1e-4 N m,
-# for ~6,700 right-hand side calls.  rtol = 1e-9 saves a quarter of the
-# calls for ten times the error; RK45 and Radau cost more for less.
+# DOP853 at rtol = atol = 1e-13 (tests/benchmarks/): see the Performance
+# page for the work-precision table behind it.
 DEFAULT_METHOD = "DOP853"
 DEFAULT_RTOL = 1e-10
 DEFAULT_ATOL = 1e-10
 
-#: Bound on the magnitude of every initial state entry [rad, rad/s]: a run
-#: that starts beyond it is diverged before it begins
-#: (:data:`twolink_ctl.simulation.DIVERGENCE_LIMIT` is the same number).
+#: Bound on the magnitude of every initial state entry [rad, rad/s].
 STATE_LIMIT = 1.0e3
 
-#: Upper bound on ``samples``: each sample stores ~16 signals, so this caps a
-#: run's output near 2 GB rather than letting it fail with MemoryError.
-MAX_SAMPLES = 10_000_000
+#: Upper bound on ``samples``: each sample stores ~16 signals of 8 bytes, so
+#: this caps a run's output near 130 MB.
+MAX_SAMPLES = 1_000_000
 
-#: The seed's MATLAB ``ode23`` settings: ``RK23``, RelTol 1e-3, AbsTol 1e-6.
-SEED_SOLVER = {"method": "RK23", "rtol": 1e-3, "atol": 1e-6}
+#: Default budget of right-hand-side calls for one run: ~100 times what
+#: Example 3.4-1 needs at the default tolerances, a minute or so of solver
+#: time.  A run that uses it up stops, labelled, instead of running on.
+MAX_STEPS = 2_000_000
+
+#: Accepted final times [s].
+TF_RANGE = (1e-6, 1e5)
+
+#: Accepted solver tolerances: below 1e-14 no double-precision solver can
+#: meet them; above 0.1 nothing is computed.
+RTOL_RANGE = (1e-14, 0.1)
+ATOL_RANGE = (1e-14, 1.0)
+
+#: The original MATLAB solution's ``ode23`` settings: ``RK23``, RelTol
+#: 1e-3, AbsTol 1e-6 (MATLAB's defaults).
+MATLAB_ODE23 = {"method": "RK23", "rtol": 1e-3, "atol": 1e-6}
+
+#: Gains' accepted ranges, wide enough for any sensible loop and narrow
+#: enough that every accepted value can be integrated.
+GAIN_RANGES = {"kp": (1e-6, 1e8), "kv": (1e-6, 1e5), "ki": (0.0, 1e10)}
 
 
 @dataclass(frozen=True)
@@ -95,16 +104,19 @@ class Scenario:
     model : ArmParams or None
         The arm the controller believes it drives; ``None`` means the real
         arm (exact model knowledge).
-    trajectory : SinusoidTrajectory
-        The reference.
+    trajectory : trajectory
+        The reference: any object of the trajectory protocol
+        (:mod:`twolink_ctl.trajectories`); one defined in the tool's
+        workspace (``Circle``) is bound to the real arm's link lengths.
     kp, kv, ki : float
-        Gains [1/s^2, 1/s, 1/s^3]; ``kp, kv > 0``, ``ki >= 0``.
+        Gains (see :class:`~twolink_ctl.Gains` for units);
+        ``kp`` in [1e-6, 1e8], ``kv`` in [1e-6, 1e5], ``ki`` in [0, 1e10].
     x0 : tuple of 4 floats
         Initial state ``(q1, q2, dq1, dq2)`` [rad, rad, rad/s, rad/s], each
-        of magnitude below :data:`STATE_LIMIT`.  The PID integral always
-        starts at zero.
+        of magnitude below :data:`STATE_LIMIT`.  An integral of the error
+        always starts at zero.
     tf : float
-        Final time [s], > 0.
+        Final time [s], in :data:`TF_RANGE`.
     samples : int
         Number of output samples on ``linspace(0, tf, samples)``, from 2 to
         :data:`MAX_SAMPLES`.
@@ -112,7 +124,11 @@ class Scenario:
         :func:`scipy.integrate.solve_ivp` method, one of
         :data:`SOLVER_METHODS`.
     rtol, atol : float
-        Solver tolerances, > 0.
+        Solver tolerances, in :data:`RTOL_RANGE` and :data:`ATOL_RANGE`.
+    max_steps : int
+        Budget of right-hand-side calls (default :data:`MAX_STEPS`): a run
+        that uses it up stops there, with what it computed, instead of
+        running on for hours on a stiff or badly scaled problem.
 
     Examples
     --------
@@ -125,7 +141,7 @@ class Scenario:
 
     arm: ArmParams = field(default_factory=ArmParams)
     model: ArmParams | None = None
-    trajectory: SinusoidTrajectory = field(default_factory=SinusoidTrajectory)
+    trajectory: object = field(default_factory=Sinusoid)
     kp: float = 100.0
     kv: float = 20.0
     ki: float = 500.0
@@ -135,36 +151,42 @@ class Scenario:
     method: str = DEFAULT_METHOD
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
+    max_steps: int = MAX_STEPS
 
     def __post_init__(self):
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
-        for name, kind in (("arm", ArmParams), ("trajectory", SinusoidTrajectory)):
-            if not isinstance(getattr(self, name), kind):
-                raise ParameterError(
-                    f"{name} must be a {kind.__name__}, got {getattr(self, name)!r}",
-                    field=name, value=getattr(self, name))
+        if not isinstance(self.arm, ArmParams):
+            raise ParameterError(f"arm must be an ArmParams, got {self.arm!r}",
+                                 field="arm", value=self.arm)
         if self.model is not None and not isinstance(self.model, ArmParams):
             raise ParameterError(f"model must be an ArmParams or None, got {self.model!r}",
                                  field="model", value=self.model)
-        gains = Gains(self.kp, self.kv, self.ki)
-        set_("kp", gains.kp)
-        set_("kv", gains.kv)
-        set_("ki", gains.ki)
+        if not is_trajectory(self.trajectory):
+            raise ParameterError(
+                f"trajectory must follow the trajectory protocol (kind, desired, "
+                f"cycle_time, horizon, description, to_dict), got {self.trajectory!r}",
+                field="trajectory", value=self.trajectory)
+        if hasattr(self.trajectory, "for_arm"):
+            set_("trajectory", self.trajectory.for_arm(self.arm))
+        for name, (low, high) in GAIN_RANGES.items():
+            set_(name, bounded_number(name, getattr(self, name), low, high))
+        Gains(self.kp, self.kv, self.ki)  # the gains' own checks (kp, kv > 0)
         set_("x0", finite_vector("x0", self.x0, 4))
         for i, value in enumerate(self.x0):
             if abs(value) >= STATE_LIMIT:
                 raise ParameterError(
-                    f"x0[{i}] = {value!r} is beyond the divergence limit {STATE_LIMIT:g}",
+                    f"x0[{i}] = {value!r} is beyond {STATE_LIMIT:g}",
                     field=f"x0[{i}]", value=value,
                     allowed=f"magnitude below {STATE_LIMIT:g} rad or rad/s")
-        set_("tf", positive_number("tf", self.tf))
+        set_("tf", bounded_number("tf", self.tf, *TF_RANGE))
         set_("samples", whole_number("samples", self.samples, 2, MAX_SAMPLES))
         if self.method not in SOLVER_METHODS:
             raise ParameterError(
                 f"unknown solver method {self.method!r}{suggest(self.method, SOLVER_METHODS)}",
                 field="method", value=self.method, allowed=", ".join(SOLVER_METHODS))
-        set_("rtol", positive_number("rtol", self.rtol))
-        set_("atol", positive_number("atol", self.atol))
+        set_("rtol", bounded_number("rtol", self.rtol, *RTOL_RANGE))
+        set_("atol", bounded_number("atol", self.atol, *ATOL_RANGE))
+        set_("max_steps", whole_number("max_steps", self.max_steps, 100))
 
     # -- derived values ----------------------------------------------------
 
@@ -183,76 +205,117 @@ class Scenario:
         """``{"method": ..., "rtol": ..., "atol": ...}``."""
         return {"method": self.method, "rtol": self.rtol, "atol": self.atol}
 
+    def changes(self, reference=None):
+        """Every model-file key whose value differs from `reference`.
+
+        `reference` defaults to ``Scenario()``, Example 3.4-1.  Returns
+        ``{"gains.ki": 2000.0, "model.m2": 1.5, ...}`` in file order, for
+        titles and tables that must say when a run is not Lewis's.
+
+        Examples
+        --------
+        >>> Scenario(ki=2000.0).changes()
+        {'gains.ki': 2000.0}
+        >>> Scenario(model=ArmParams(m2=1.5)).changes()
+        {'model.m2': 1.5}
+        """
+        reference = Scenario() if reference is None else reference
+        mine, theirs = _flat(self.to_dict(complete=True)), _flat(reference.to_dict(complete=True))
+        changed = {key: value for key, value in mine.items() if theirs.get(key) != value}
+        if self.model is None:  # the controller knows the arm: one change, not two
+            changed = {key: value for key, value in changed.items()
+                       if not key.startswith("model.")}
+        return changed
+
     # -- changing ----------------------------------------------------------
 
     def replace(self, **overrides):
         """Return a copy with some fields replaced (and checked).
 
         Keys are field names (``kp=``, ``ki=``, ``tf=``, ``x0=``,
-        ``method=``, ``rtol=``, ``atol=``, ``arm=``, ...).  An unknown key
+        ``method=``, ``trajectory=``, ``arm=``, ...), or an arm parameter by
+        name: ``m2=1.5`` changes the real arm, ``model_m2=1.5`` the arm the
+        controller believes in (starting from the real one).  An unknown key
         raises :class:`~twolink_ctl.ParameterError` with a suggestion.
+
+        Examples
+        --------
+        >>> Scenario().replace(m2=2.0).arm.m2
+        2.0
+        >>> Scenario().replace(model_m2=2.0).controller_model.m2
+        2.0
         """
         names = [f.name for f in dataclasses.fields(self)]
+        model_names = [f"model_{name}" for name in ARM_FIELDS]
+        allowed = names + list(ARM_FIELDS) + model_names
         for key in overrides:
-            if key not in names:
+            if key not in allowed:
                 raise ParameterError(
-                    f"unknown scenario field {key!r}{suggest(key, names)}",
-                    field=key, value=overrides[key], allowed=", ".join(names))
-        return dataclasses.replace(self, **overrides)
+                    f"unknown scenario field {key!r}{suggest(key, allowed)}",
+                    field=key, value=overrides[key], allowed=", ".join(allowed))
+        fields = {key: value for key, value in overrides.items() if key in names}
+        arm = {key: value for key, value in overrides.items() if key in ARM_FIELDS}
+        model = {key[len("model_"):]: value for key, value in overrides.items()
+                 if key in model_names}
+        if arm:
+            fields["arm"] = dataclasses.replace(fields.get("arm", self.arm), **arm)
+        if model:
+            base = fields.get("model", self.model)
+            base = fields.get("arm", self.arm) if base is None else base
+            fields["model"] = dataclasses.replace(base, **model)
+        return dataclasses.replace(self, **fields)
 
     # -- files -------------------------------------------------------------
 
-    def to_dict(self):
-        """The scenario as nested plain data, in the model-file layout."""
+    def to_dict(self, complete=False):
+        """The scenario as nested plain data, in the model-file layout.
+
+        ``[model]`` is left out when the controller knows the real arm,
+        unless `complete`.  ``max_steps`` is written only when it is not
+        the default.
+        """
         data = {"arm": self.arm.to_dict()}
-        if self.model is not None:
-            data["model"] = self.model.to_dict()
+        if self.model is not None or complete:
+            data["model"] = self.controller_model.to_dict()
         data["trajectory"] = self.trajectory.to_dict()
         data["gains"] = {"kp": self.kp, "kv": self.kv, "ki": self.ki}
         data["initial_state"] = {"q": list(self.x0[:2]), "dq": list(self.x0[2:])}
         data["simulation"] = {"tf": self.tf, "samples": self.samples,
                               "method": self.method, "rtol": self.rtol,
                               "atol": self.atol}
+        if self.max_steps != MAX_STEPS or complete:
+            data["simulation"]["max_steps"] = self.max_steps
         return data
 
     def to_toml(self):
         """The scenario as the text of a model file."""
-        lines = []
-        for section, values in self.to_dict().items():
-            lines.append(f"[{section}]")
-            lines += [f"{key} = {_toml_value(value)}" for key, value in values.items()]
-            lines.append("")
-        return "\n".join(lines)
+        return modelfile.to_toml(self.to_dict())
 
     @classmethod
     def from_dict(cls, data, source=None, text=None):
         """Build a scenario from nested data in the model-file layout.
 
-        Every section but ``model`` is required, with all its keys; unknown
-        sections or keys are errors.  `source` (a file name) and `text` (its
-        contents, to find line numbers) only improve the error messages.
+        Sections ``[arm]`` and ``[model]`` may be partial: the keys given
+        override Example 3.4-1's arm (for ``[arm]``) or the real arm (for
+        ``[model]``); ``[model]`` may be left out (exact knowledge).  The
+        other sections are required with all their keys
+        (``trajectory.kind`` defaults to ``"sinusoid"``,
+        ``simulation.max_steps`` to :data:`MAX_STEPS`).  Unknown sections or
+        keys are errors.  `source` (a file name) and `text` (its contents,
+        to find line numbers) only improve the error messages.
         """
-        where = _Locator(source, text)
-        if not isinstance(data, dict):
-            raise where.error("the model must be a table of sections", None, None)
-        _check_keys(data, _SCHEMA, None, where, optional={"model"})
-        for section, keys in _SCHEMA.items():
-            if section in data:
-                if not isinstance(data[section], dict):
-                    raise where.error(f"[{section}] must be a table of keys",
-                                      section, None)
-                _check_keys(data[section], keys, section, where)
+        where = modelfile.Locator(source, text)
+        modelfile.check_layout(data, where)
         try:
-            return cls(
-                arm=where.build(ArmParams, data["arm"], "arm"),
-                model=(where.build(ArmParams, data["model"], "model")
-                       if "model" in data else None),
-                trajectory=where.build(SinusoidTrajectory, data["trajectory"],
-                                       "trajectory"),
-                kp=data["gains"]["kp"], kv=data["gains"]["kv"], ki=data["gains"]["ki"],
-                x0=_state(data["initial_state"], where),
-                **data["simulation"],
-            )
+            arm = where.build(_partial_arm(ArmParams()), data["arm"], "arm")
+            model = (where.build(_partial_arm(arm), data["model"], "model")
+                     if "model" in data else None)
+            trajectory = where.build(lambda **table: trajectory_from_dict(table),
+                                     data["trajectory"], "trajectory")
+            gains, simulation = data["gains"], data["simulation"]
+            return cls(arm=arm, model=model, trajectory=trajectory,
+                       kp=gains["kp"], kv=gains["kv"], ki=gains["ki"],
+                       x0=modelfile.initial_state(data["initial_state"]), **simulation)
         except ParameterError as err:
             raise where.locate(err) from None
 
@@ -262,19 +325,10 @@ class Scenario:
 
         Raises :class:`~twolink_ctl.ParameterError` naming the file (and the
         key and line) for a missing file, bad TOML, a missing or unknown key,
-        a wrong type or a non-physical value.
+        a wrong type, a non-physical value, or a file beyond the reader's
+        limits (:mod:`twolink_ctl.modelfile`).
         """
-        path = Path(path)
-        text = _read_text(path)
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as err:
-            # tomllib gives the position only in its message before Python
-            # 3.14 (tomli also as .lineno): read it from there, the same way
-            # on every version.
-            where = re.search(r"at line (\d+)", str(err))
-            raise ParameterError(f"not valid TOML: {err}", source=str(path),
-                                 line=int(where.group(1)) if where else None) from None
+        data, text = modelfile.read_toml(path)
         return cls.from_dict(data, source=str(path), text=text)
 
     @classmethod
@@ -284,141 +338,26 @@ class Scenario:
         A JSON file may hold the scenario itself or, as ``run.json`` does,
         under the key ``"scenario"``.
         """
-        path = Path(path)
-        if path.suffix.lower() != ".json":
-            return cls.from_toml(path)
-        text = _read_text(path)
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise ParameterError(f"not valid JSON: {err.msg}", source=str(path),
-                                 line=err.lineno) from None
-        if isinstance(data, dict) and "scenario" in data:
-            data = data["scenario"]
-        return cls.from_dict(data, source=str(path))
+        data, text = modelfile.read_file(path)
+        return cls.from_dict(data, source=str(path), text=text)
 
 
-# -- model-file helpers ------------------------------------------------------
-
-_ARM_KEYS = ("m1", "m2", "a1", "a2", "g")
-_SCHEMA = {
-    "arm": _ARM_KEYS,
-    "model": _ARM_KEYS,
-    "trajectory": ("amplitude", "period"),
-    "gains": ("kp", "kv", "ki"),
-    "initial_state": ("q", "dq"),
-    "simulation": ("tf", "samples", "method", "rtol", "atol"),
-}
+def _partial_arm(base):
+    """``build(**table)``: `base` with the keys of a partial section replaced."""
+    def build(**table):
+        return dataclasses.replace(base, **table)
+    return build
 
 
-# Scenario fields whose model-file key has another name.
-_FILE_KEYS = {
-    "kp": "gains.kp", "kv": "gains.kv", "ki": "gains.ki",
-    "tf": "simulation.tf", "samples": "simulation.samples",
-    "method": "simulation.method", "rtol": "simulation.rtol",
-    "atol": "simulation.atol",
-}
+def _flat(data, prefix=""):
+    flat = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            flat |= _flat(value, f"{prefix}{key}.")
+        else:
+            flat[prefix + key] = value
+    return flat
 
 
-def _read_text(path):
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ParameterError("model file not found", source=str(path)) from None
-    except IsADirectoryError:
-        raise ParameterError("model file is a directory", source=str(path)) from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise ParameterError(f"cannot read model file: {err}", source=str(path)) from None
-
-
-def _toml_value(value):
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    return repr(value)
-
-
-def _check_keys(table, allowed, section, where, optional=()):
-    label = (lambda key: key) if section is None else (lambda key: f"{section}.{key}")
-    for key in table:
-        if key not in allowed:
-            kind = "section" if section is None else "key"
-            shown = f"[{key}]" if section is None else label(key)
-            raise where.error(
-                f"unknown {kind} {shown}{suggest(key, allowed)}", section, key,
-                allowed=", ".join(allowed))
-    for key in allowed:
-        if key not in table and key not in optional:
-            shown = f"section [{key}]" if section is None else f"key {label(key)}"
-            raise where.error(f"missing {shown}", section, key,
-                              allowed=None)
-
-
-def _state(table, where):
-    q = finite_vector("initial_state.q", table["q"], 2)
-    dq = finite_vector("initial_state.dq", table["dq"], 2)
-    return q + dq
-
-
-class _Locator:
-    """Turns errors into messages that name the file, key and line."""
-
-    def __init__(self, source, text):
-        self.source = source
-        self.lines = text.splitlines() if text else []
-
-    def line_of(self, section, key):
-        """Line number of ``key`` inside ``[section]`` (or of the section)."""
-        current = None
-        for number, line in enumerate(self.lines, start=1):
-            header = re.match(r"\s*\[\s*([^\]]+?)\s*\]", line)
-            if header:
-                current = header.group(1)
-                if key is None and current == section:
-                    return number
-                continue
-            if section is None and key is not None:
-                continue
-            if current == section and key is not None and \
-                    re.match(rf"\s*\"?{re.escape(key)}\"?\s*=", line):
-                return number
-        if section is None and key is not None:
-            return self.line_of(key, None)
-        return None
-
-    def error(self, message, section, key, allowed=None):
-        return ParameterError(
-            message, field=".".join(p for p in (section, key) if p),
-            allowed=allowed, source=self.source, line=self.line_of(section, key))
-
-    def locate(self, err, file_name=None):
-        """`err` with its field spelt as in the file, and the file and line.
-
-        `file_name` is the field's name in the file; by default the
-        scenario field's name mapped through ``_FILE_KEYS``.
-        """
-        if err.source is not None:
-            return err
-        name = err.field or ""
-        if file_name is None:
-            base, bracket, index = name.partition("[")
-            file_name = _FILE_KEYS.get(base, base) + bracket + index
-        reason = err.reason
-        if name and reason.startswith(name):
-            reason = file_name + reason[len(name):]
-        section, _, key = file_name.partition(".")
-        key = key.split("[")[0] or None
-        return ParameterError(reason, field=file_name, value=err.value,
-                              allowed=err.allowed, source=self.source,
-                              line=self.line_of(section or None, key))
-
-    def build(self, kind, table, section):
-        """``kind(**table)``, with field names prefixed by `section` in errors."""
-        try:
-            return kind(**table)
-        except ParameterError as err:
-            name = err.field or ""
-            if not name.startswith(section + "."):
-                name = f"{section}.{name}"
-            raise self.locate(err, name) from None
+#: Kept for code that reads the layout from here; see :data:`modelfile.SCHEMA`.
+_SCHEMA = modelfile.SCHEMA

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import cli, simulation
-from .controllers import get_law
+from .laws import get_law
 from .errors import SimulationError
 from .files import atomic_writer
 

@@ -9,31 +9,39 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-from .controllers import Law, get_law
+import scipy.integrate
+
 from .diagram import closed_loop
 from .dynamics import tool_position
-from .errors import SimulationError
+from .errors import ParameterError, SimulationError
 from .files import atomic_writer
+from .laws import Law, get_law
 from .scenario import STATE_LIMIT, Scenario
 
-__all__ = ["simulate", "SimulationResult", "DIVERGENCE_LIMIT", "CSV_COLUMNS"]
+__all__ = ["simulate", "SimulationResult", "DIVERGENCE_LIMIT", "divergence_bounds"]
 
 #: A run is declared diverged once any state (angle [rad], rate [rad/s],
-#: integral [rad s]) exceeds this in magnitude: far beyond any motion the
-#: laws produce when stable (the seed's run stays below 1 rad/s), far below
-#: overflow.  The initial state must lie inside it.
+#: integral [rad s]) exceeds ``DIVERGENCE_LIMIT`` plus ten times the size of
+#: the run itself (its initial state, its reference, and the rates its gains
+#: can make of the initial error): far beyond any motion a stable loop
+#: makes, far below overflow.
 DIVERGENCE_LIMIT = STATE_LIMIT
 
-#: ...or once a joint's tracking error exceeds what its start can explain by
+#: ...or once a joint's tracking error exceeds what the run can explain by
 #: more than half a turn [rad]: the arm has lost the reference and is
-#: swinging over, whatever it does next.  What the start explains is
-#: ``|e(0)| + |de(0)| / sqrt(Kp)``, a bound on the excursion of a well-damped
-#: error with natural frequency ``sqrt(Kp)``.
+#: swinging over, whatever it does next.  What the run explains is
+#: ``|e(0)| + |de(0)| / sqrt(Kp)`` (the excursion of a well-damped error of
+#: natural frequency ``sqrt(Kp)``) plus ten times ``max |ddq_d| / Kp`` (the
+#: lag of a loop without feed-forward).
 DIVERGENCE_ERROR_GROWTH = np.pi
 
-#: Column names of :meth:`SimulationResult.to_csv`; ``pid`` adds ``eps1, eps2``.
-CSV_COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "q1d", "q2d", "e1", "e2",
-               "tau1", "tau2")
+#: How often a progress callback is called at most [s].
+PROGRESS_INTERVAL = 0.1
+
+STOPPED_REASON = ("the solver is taking very small steps (a stiff or badly scaled "
+                  "problem): it used up its budget of {budget:,} right-hand-side "
+                  "calls at t = {t:.6g} s; try method 'Radau' or 'LSODA', or a "
+                  "larger max_steps")
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,18 +69,24 @@ class SimulationResult:
     tau : ndarray
         Joint torques [N m].
     eps : ndarray or None
-        Integral of the error [rad s], ``pid`` only.
+        Integral of the error [rad s], for laws with integral action.
+    status : {"ok", "diverged", "stopped"}
+        How the run ended: it reached ``tf``; it was stopped because the
+        loop went unstable; or it used up its budget of right-hand-side
+        calls (``scenario.max_steps``).  The arrays end where it stopped.
+    stop_reason : str or None
+        Why it did not reach ``tf``, in words.
     diverged : bool
         True if the run was stopped because the loop went unstable: a state
         left ``|x| <= DIVERGENCE_LIMIT``, a tracking error grew by more than
-        ``DIVERGENCE_ERROR_GROWTH`` (half a turn) beyond what its initial
-        value explains, or a value became non-finite.  The arrays end at
-        that time.
+        ``DIVERGENCE_ERROR_GROWTH`` (half a turn) beyond what the run
+        explains, or a value became non-finite (see
+        :func:`divergence_bounds`).
     diverged_at : float or None
         Time [s] at which the bound was crossed (the arrays end at the last
         sample before it).
     divergence_reason : str or None
-        Why the run was declared diverged, in words.
+        Why the run was declared diverged, in words (None unless diverged).
     nfev : int or None
         Number of right-hand side evaluations of the closed loop.
     wall_time : float
@@ -96,11 +110,8 @@ class SimulationResult:
     divergence_reason: str | None = None
     nfev: int | None = None
     wall_time: float = 0.0
-
-    @property
-    def complete(self):
-        """True if the run reached ``tf``."""
-        return not self.diverged
+    status: str = "ok"
+    stop_reason: str | None = None
 
     @property
     def tool(self):
@@ -128,8 +139,8 @@ class SimulationResult:
     def to_csv(self, path):
         """Write one row per sample, full precision (``repr`` of each float).
 
-        Header ``t,q1,q2,dq1,dq2,q1d,q2d,e1,e2,tau1,tau2`` (``pid`` adds
-        ``eps1,eps2``).  The file is written to a temporary name and renamed
+        Header ``t,q1,q2,dq1,dq2,q1d,q2d,e1,e2,tau1,tau2`` (laws with
+        integral action add ``eps1,eps2``).  The file is written to a temporary name and renamed
         into place, so a failure never leaves a truncated file.
         """
         data = self.columns()
@@ -163,18 +174,22 @@ class SimulationResult:
         }
 
 
-def simulate(law, scenario=None, **overrides):
+def simulate(law, scenario=None, progress=None, **overrides):
     """Simulate the closed loop of `law` over ``linspace(0, tf, samples)``.
 
     Parameters
     ----------
     law : str, int or Law
-        ``"ct"``, ``"ct-gravity"``, ``"pd-gravity"``, ``"pid"`` or 1-4.
+        A registered name (``"ct"``, ``"pid"``, ...), a number 1-4,
+        ``"FILE.py:NAME"`` or a :class:`~twolink_ctl.Law`.
     scenario : Scenario, optional
         Defaults to Lewis Example 3.4-1 (:class:`Scenario()`).
+    progress : callable, optional
+        ``progress(t, tf)``, called with the simulated time [s] at most ten
+        times a second while the solver runs (for a progress bar).
     **overrides
         Scenario fields to change for this run, e.g. ``ki=100``, ``tf=5``,
-        ``method="RK23", rtol=1e-3, atol=1e-6`` (the seed's solver).
+        ``m2=1.5``, or ``**tc.MATLAB_ODE23`` (the original's solver).
 
     Returns
     -------
@@ -185,45 +200,59 @@ def simulate(law, scenario=None, **overrides):
     ParameterError
         For an unknown law or a bad override.
     SimulationError
-        If the solver fails (its own message is included).  Divergence of
-        an unstable loop is not an error: the result says ``diverged``.
+        If the solver fails (its own message is included), also at its
+        first step, or a block's computation fails.  Divergence of an
+        unstable loop and a used-up budget are not errors: the result's
+        ``status`` says so.
 
     Examples
     --------
     >>> r = simulate("ct", tf=1.0, samples=11)
-    >>> r.q.shape, r.diverged
-    ((2, 11), False)
+    >>> r.q.shape, r.status
+    ((2, 11), 'ok')
     """
     law = get_law(law)
-    scenario = Scenario() if scenario is None else scenario
+    if scenario is None:
+        scenario = Scenario()
+    elif not isinstance(scenario, Scenario):
+        raise ParameterError(f"scenario must be a Scenario, got {type(scenario).__name__} "
+                             "(give changes as keywords: simulate(law, ki=100))",
+                             field="scenario", value=scenario)
     if overrides:
         scenario = scenario.replace(**overrides)
+    if progress is not None and not callable(progress):
+        raise ParameterError("progress must be a function progress(t, tf)",
+                             field="progress", value=progress)
     system = closed_loop(law, scenario)
-    counter = _count_evaluations(system)
     timepts = np.linspace(0.0, scenario.tf, scenario.samples)
-
-    left_bounds = _divergence_event(system, scenario)
+    counted = _CountedSystem(system)
+    events = [_divergence_event(system, scenario, timepts),
+              _budget_event(counted, scenario, progress)]
+    x0 = initial_state(system, scenario)
+    kwargs = {"rtol": scenario.rtol, "atol": scenario.atol, "events": events}
 
     start = time.perf_counter()
     with np.errstate(all="ignore"):
-        response = ct.input_output_response(
-            system, timepts, 0.0, initial_state(system, scenario),
-            solve_ivp_method=scenario.method, ignore_errors=True,
-            solve_ivp_kwargs={"rtol": scenario.rtol, "atol": scenario.atol,
-                              "events": left_bounds})
+        try:
+            response = ct.input_output_response(
+                counted.system, timepts, 0.0, x0, solve_ivp_method=scenario.method,
+                ignore_errors=True, solve_ivp_kwargs=kwargs)
+        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as err:
+            raise SimulationError(f"law {law.name}: "
+                                  + _failure(counted, scenario, x0, kwargs, err)) from None
     wall_time = time.perf_counter() - start
     if not response.success:
         raise SimulationError(
             f"law {law.name}: the solver ({scenario.method}) failed at "
             f"t = {response.time[-1]:.6g} s: {response.message}")
-    return _result(law, scenario, response, _stop(response, timepts, left_bounds),
-                   counter(), wall_time)
+    return _result(law, scenario, response, _stop(response, timepts, events),
+                   counted.calls, wall_time)
 
 
 def initial_state(system, scenario):
     """The closed loop's initial state vector, from ``scenario.x0``.
 
-    The arm starts at ``x0``; the PID integrator at zero.
+    The arm starts at ``x0``; an integrator at zero.
     """
     x0 = np.zeros(system.nstates)
     names = ("arm_q[0]", "arm_q[1]", "arm_dq[0]", "arm_dq[1]")
@@ -232,56 +261,134 @@ def initial_state(system, scenario):
     return x0
 
 
-def _divergence_event(system, scenario):
+class _CountedSystem:
+    """The closed loop behind a wrapper that counts right-hand-side calls.
+
+    The count is a property of one run, so it lives on this wrapper, built
+    for that run, and not on any block.
+    """
+
+    def __init__(self, system):
+        self.calls = 0
+
+        def update(t, x, u, params):
+            self.calls += 1
+            return system.dynamics(t, x, u, params)
+
+        def output(t, x, u, params):
+            return system.output(t, x, u, params)
+
+        self.inner = system
+        self.system = ct.nlsys(
+            update, output, inputs=system.input_labels, outputs=system.output_labels,
+            states=system.state_labels, params=system.params, name=system.name)
+
+
+def _failure(counted, scenario, x0, kwargs, err):
+    """The solver's own words for a run python-control could not wrap up.
+
+    When the solver fails at its first step, python-control cannot build a
+    response and says only "State vector is the wrong shape"; the solver's
+    reason is found by asking it again directly.
+    """
+    system = counted.inner
+    try:
+        with np.errstate(all="ignore"):
+            solution = scipy.integrate.solve_ivp(
+                lambda t, x: system.dynamics(t, x, [], system.params),
+                (0.0, scenario.tf), x0, method=scenario.method,
+                rtol=scenario.rtol, atol=scenario.atol)
+        if not solution.success:
+            return (f"the solver ({scenario.method}) failed at t = "
+                    f"{solution.t[-1]:.6g} s: {solution.message}")
+    except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as again:
+        err = again
+    return f"the computation failed: {type(err).__name__}: {err}"
+
+
+def divergence_bounds(scenario, timepts=None):
+    """``(state_limit, error_limit)`` of a run [rad, rad/s, rad s].
+
+    Both scale with the run, so that no stable loop can cross them: the
+    state limit is :data:`DIVERGENCE_LIMIT` plus ten times the largest
+    angle and rate the run can explain (initial state, reference, and the
+    rate ``sqrt(Kp) |e(0)|`` the gains make of the initial error); the
+    error limit is half a turn plus the error the start and the reference
+    explain.
+    """
+    if timepts is None:
+        timepts = np.linspace(0.0, scenario.tf, min(scenario.samples, 2001))
+    q_d, dq_d, ddq_d = scenario.trajectory.desired(np.asarray(timepts, dtype=float))
+    q_d0, dq_d0, _ = scenario.trajectory.desired(0.0)
+    x0 = np.asarray(scenario.x0)
+    e0 = np.abs(q_d0 - x0[:2])
+    de0 = np.abs(dq_d0 - x0[2:])
+    root_kp = np.sqrt(scenario.kp)
+    size = (np.max(np.abs(x0)) + np.max(np.abs(q_d)) + np.max(np.abs(dq_d))
+            + root_kp * np.max(e0) + np.max(de0))
+    state_limit = DIVERGENCE_LIMIT + 10.0 * size
+    error_limit = (DIVERGENCE_ERROR_GROWTH + np.max(e0 + de0 / root_kp)
+                   + 10.0 * np.max(np.abs(ddq_d)) / scenario.kp)
+    return float(state_limit), float(error_limit)
+
+
+def _divergence_event(system, scenario, timepts):
     """A terminal solver event: zero when the loop is declared diverged.
 
     The event remembers, from its last evaluation (the solver's root search
     ends at the crossing), the time and which bound was crossed.
     """
     rows = [system.state_labels.index(f"arm_q[{joint}]") for joint in range(2)]
-    q_d0, dq_d0, _ = scenario.trajectory.desired(0.0)
-    e0 = np.abs(q_d0 - np.asarray(scenario.x0[:2]))
-    de0 = np.abs(dq_d0 - np.asarray(scenario.x0[2:]))
-    error_limit = DIVERGENCE_ERROR_GROWTH + np.max(e0 + de0 / np.sqrt(scenario.kp))
+    state_limit, error_limit = divergence_bounds(scenario, timepts)
+    desired = scenario.trajectory.desired
 
     def margin(t, x):
         margin.time = t
         if not np.all(np.isfinite(x)):
             margin.reason = "a value became infinite or NaN"
             return -1.0
-        error = np.max(np.abs(scenario.trajectory.desired(t)[0] - x[rows]))
+        error = np.max(np.abs(desired(t)[0] - x[rows]))
         # Both margins are positive while the run is healthy; the smaller
         # crosses zero first.
-        state_margin = DIVERGENCE_LIMIT - np.max(np.abs(x))
+        state_margin = state_limit - np.max(np.abs(x))
         error_margin = error_limit - error
         margin.reason = (
-            f"a state passed {DIVERGENCE_LIMIT:g} rad, rad/s or rad s"
+            f"a state passed {state_limit:.4g} rad, rad/s or rad s"
             if state_margin < error_margin else
             f"a tracking error grew half a turn ({DIVERGENCE_ERROR_GROWTH:.4g} rad) "
-            "beyond what its initial value explains")
+            "beyond what the run explains")
         return min(state_margin, error_margin)
 
     margin.terminal = True
-    margin.time, margin.reason = None, None
+    margin.time, margin.reason, margin.status = None, None, "diverged"
     return margin
 
 
-def _count_evaluations(system):
-    # The number of right-hand side calls is a property of the run, not of
-    # any block, so it is counted on this one closed-loop object only.
-    calls = [0]
-    rhs = system._rhs
+def _budget_event(counted, scenario, progress):
+    """A terminal solver event: zero once the run has used up ``max_steps``.
 
-    def counted(t, x, u):
-        calls[0] += 1
-        return rhs(t, x, u)
+    It is evaluated after every solver step, so it also reports progress.
+    """
+    budget = scenario.max_steps
+    clock = {"next": time.monotonic() + PROGRESS_INTERVAL}
 
-    system._rhs = counted
-    return lambda: calls[0]
+    def remaining(t, x):
+        if progress is not None and time.monotonic() >= clock["next"]:
+            progress(float(t), scenario.tf)
+            clock["next"] = time.monotonic() + PROGRESS_INTERVAL
+        left = budget - counted.calls
+        if left <= 0 and remaining.time is None:
+            remaining.time = t
+            remaining.reason = STOPPED_REASON.format(budget=budget, t=t)
+        return float(left) if remaining.time is None else -1.0
+
+    remaining.terminal = True
+    remaining.time, remaining.reason, remaining.status = None, None, "stopped"
+    return remaining
 
 
-def _stop(response, timepts, event):
-    """``(time, reason, samples to keep)`` of the run.
+def _stop(response, timepts, events):
+    """``(status, time, reason, samples to keep)`` of the run.
 
     Time and reason are None for a run that reached ``tf``.  Only the finite
     samples are kept: past a blow-up nothing is physical.
@@ -289,15 +396,20 @@ def _stop(response, timepts, event):
     finite = np.all(np.isfinite(response.outputs), axis=0)
     keep = len(response.time) if finite.all() else int(np.argmin(finite))
     if len(response.time) < len(timepts):
-        return event.time, event.reason, keep
+        budget = events[1]
+        event = budget if budget.time is not None else events[0]
+        if event.time is None:  # stopped by neither: a non-finite value
+            return "diverged", response.time[keep - 1] if keep else 0.0, \
+                "a value became infinite or NaN", keep
+        return event.status, event.time, event.reason, keep
     if keep < len(response.time):
-        return response.time[keep], "a value became infinite or NaN", keep
-    return None, None, keep
+        return "diverged", response.time[keep], "a value became infinite or NaN", keep
+    return "ok", None, None, keep
 
 
 def _result(law, scenario, response, stop, nfev, wall_time):
-    diverged_at, reason, keep = stop
-    diverged = diverged_at is not None
+    status, stopped_at, reason, keep = stop
+    diverged = status == "diverged"
     t = np.asarray(response.time)[:keep]
     outputs = response.outputs[:, :keep]
     labels = list(response.output_labels)
@@ -313,6 +425,6 @@ def _result(law, scenario, response, stop, nfev, wall_time):
         q=signal("q"), dq=signal("dq"), q_desired=signal("q_d"),
         dq_desired=signal("dq_d"), e=signal("e"), de=signal("de"),
         tau=signal("tau"), eps=signal("eps"), diverged=diverged,
-        diverged_at=None if diverged_at is None else float(diverged_at),
-        divergence_reason=reason, nfev=nfev,
-        wall_time=wall_time)
+        diverged_at=float(stopped_at) if diverged else None,
+        divergence_reason=reason if diverged else None, nfev=nfev,
+        wall_time=wall_time, status=status, stop_reason=reason)

@@ -16,7 +16,7 @@ import numbers
 from .errors import ParameterError
 
 __all__ = [
-    "finite_number", "positive_number", "nonnegative_number",
+    "finite_number", "positive_number", "nonnegative_number", "bounded_number",
     "whole_number", "finite_vector", "suggest",
 ]
 
@@ -57,6 +57,25 @@ def nonnegative_number(field, value):
     if value < 0:
         raise ParameterError(f"{field} must not be negative, got {value!r}",
                              field=field, value=value, allowed=allowed)
+    return value
+
+
+def bounded_number(field, value, low, high, unit=""):
+    """Return `value` as a float, or raise unless ``low <= value <= high``.
+
+    The bounds are the plausible range of a physical parameter: wide enough
+    for any sensible study, narrow enough that every accepted value can be
+    simulated (no overflow, no run that never ends).
+    """
+    unit = f" {unit}" if unit else ""
+    allowed = f"a number from {low:g} to {high:g}{unit}"
+    value = finite_number(field, value, allowed)
+    if low > 0 and value <= 0:
+        raise ParameterError(f"{field} must be positive, got {value!r}",
+                             field=field, value=value, allowed=allowed)
+    if not low <= value <= high:
+        raise ParameterError(f"{field} = {value!r} is outside the range {low:g} to "
+                             f"{high:g}{unit}", field=field, value=value, allowed=allowed)
     return value
 
 
@@ -102,5 +121,11 @@ def suggest(name, choices):
     """
     choices = list(choices)
     by_lower = {str(choice).lower(): choice for choice in choices}
-    close = difflib.get_close_matches(str(name).lower(), list(by_lower), n=1, cutoff=0.6)
-    return f" (did you mean '{by_lower[close[0]]}'?)" if close else ""
+    close = difflib.get_close_matches(str(name).lower(), list(by_lower), n=2, cutoff=0.6)
+    if not close:
+        return ""
+    # Two near misses of about the same closeness ("pdi": pd or pid) are both named.
+    score = [difflib.SequenceMatcher(None, str(name).lower(), c).ratio() for c in close]
+    if len(close) == 2 and score[1] >= score[0] - 0.15:
+        return f" (did you mean '{by_lower[close[0]]}' or '{by_lower[close[1]]}'?)"
+    return f" (did you mean '{by_lower[close[0]]}'?)"
