@@ -1,0 +1,49 @@
+"""Parameters through python-control's params: one diagram, other gains and arms."""
+
+import control as ct
+import numpy as np
+import pytest
+
+import twolink_ctl as tc
+from twolink_ctl.simulation import initial_state
+
+T = np.linspace(0.0, 3.0, 301)
+SOLVER = {"solve_ivp_method": "DOP853", "solve_ivp_kwargs": {"rtol": 1e-11, "atol": 1e-11}}
+
+
+def response(law, params):
+    system = tc.closed_loop(law)
+    x0 = initial_state(system, tc.Scenario())
+    return ct.input_output_response(system, T, 0, x0, params=params, **SOLVER)
+
+
+@pytest.mark.parametrize("law,override", [
+    ("pid", {"ki": 100.0}), ("pid", {"kp": 64.0}), ("pd-gravity", {"kv": 12.0}),
+    ("ct", {"m2": 1.6}), ("ct-gravity", {"a1": 0.8}), ("ct", {"model_m2": 1.3}),
+    ("pd", {"kp": 300.0, "g": 9.81}),
+])
+def test_params_give_what_a_rebuilt_diagram_gives(law, override):
+    via_params = response(law, override)
+    rebuilt = tc.simulate(law, tf=3.0, samples=301, rtol=1e-11, atol=1e-11, **override)
+    labels = list(via_params.output_labels)
+    for name, signal in (("q", rebuilt.q), ("tau", rebuilt.tau)):
+        rows = [labels.index(f"{name}[{i}]") for i in (0, 1)]
+        np.testing.assert_allclose(via_params.outputs[rows], signal, rtol=0, atol=1e-12)
+
+
+def test_a_changed_arm_parameter_changes_what_the_controller_believes_too():
+    """Without a [model], the controller knows the real arm, also under params."""
+    exact = response("ct", {"m2": 1.6})
+    mismatch = response("ct", {"m2": 1.6, "model_m2": 1.0})
+    labels = list(exact.output_labels)
+    rows = [labels.index(f"e[{i}]") for i in (0, 1)]
+    late = T > 2.8  # the closed-form error is below 1e-10 rad here
+    assert np.abs(exact.outputs[rows][:, late]).max() < 1e-10      # still exact
+    assert np.abs(mismatch.outputs[rows][:, late]).max() > 1e-5    # now it is not
+
+
+def test_scenario_params_list_every_number_the_blocks_read():
+    p = tc.scenario_params(tc.Scenario(model=tc.ArmParams(m1=2.0), ki=10.0))
+    assert p["ki"] == 10.0 and p["model_m1"] == 2.0 and p["m1"] == 1.0
+    assert isinstance(p["trajectory"], tc.Sinusoid)
+    assert tc.closed_loop("pid", tc.Scenario(ki=10.0)).params["ki"] == 10.0
