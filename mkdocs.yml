@@ -21,11 +21,17 @@ theme:
 hooks:
   - docs/hooks.py
 
+# Math is LaTeX in the pages and docstrings, typeset into SVG when the site
+# is built (docs/typeset.py, run by the hook): no script, no network.
+extra_css:
+  - stylesheets/extra.css
+
 exclude_docs: |
   *.py
   generated/**/*.txt
   generated/**/*.md
   generated/**/*.dot
+  generated/**/*.json
 
 markdown_extensions:
   - admonition
@@ -33,6 +39,8 @@ markdown_extensions:
   - tables
   - toc:
       permalink: true
+  - pymdownx.arithmatex:
+      generic: true
   - pymdownx.details
   - pymdownx.superfences
   - pymdownx.tabbed:
@@ -59,6 +67,8 @@ plugins:
             merge_init_into_class: true
             show_signature_annotations: false
             filters: ["!^_"]
+            show_symbol_type_heading: true
+            show_symbol_type_toc: true
 
 nav:
   - Home: index.md
@@ -68,7 +78,19 @@ nav:
       - 2. Dropping Coriolis: examples/dropping_coriolis.md
       - 3. No feed-forward: examples/no_feedforward.md
       - 4. PID and stability: examples/pid_and_stability.md
-      - 5. Your own block diagram: examples/block_diagram.md
+      - 5. A law of your own, in a file: examples/my_law.md
+      - 6. PD + gravity, no inertia model: examples/pd_without_inertia.md
   - Linearised analysis: analysis.md
-  - From the MATLAB seed: matlab.md
-  - API reference: api.md
+  - Performance: performance.md
+  - From the MATLAB original: matlab.md
+  - API reference:
+      - api/index.md
+      - Laws and blocks: api/laws.md
+      - Trajectories: api/trajectories.md
+      - The arm's equations: api/dynamics.md
+      - Diagram and simulation: api/simulation.md
+      - Sweeps: api/sweeps.md
+      - Scenarios and model files: api/scenario.md
+      - Analysis: api/analysis.md
+      - Figures: api/plotting.md
+      - Command line: api/cli.md

@@ -1,14 +1,18 @@
-"""What every lesson script shares: its command line and where figures go.
+"""What every lesson script shares: its command line, where figures go, its numbers.
 
 Not a lesson itself (the test suite runs every ``examples/*.py`` whose name
 does not start with ``_``).  Each lesson calls :func:`arguments` first, so
-that matplotlib is headless unless ``--show`` is given, then writes figures
-with :func:`save`.
+that matplotlib is headless unless ``--show`` is given, writes figures with
+:func:`save`, keeps the numbers its page quotes with :func:`record`, and
+ends with :func:`finish`, which writes them to ``DIR/numbers.json`` and
+lists every file written.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import textwrap
 from pathlib import Path
 
@@ -50,13 +54,29 @@ def arguments(doc, name, tf=10.0, extra=None):
         matplotlib.use("Agg")      # headless: no window, no display needed
     args.out.mkdir(parents=True, exist_ok=True)
     args.written = []
+    args.numbers = {}
     return args
+
+
+def record(args, name, value, fmt=".2e"):
+    """Keep `value` under `name` for the lesson's page; return it formatted.
+
+    The page quotes it as ``{{ LESSON.NAME }}`` (see ``docs/hooks.py``), so the
+    prose shows the number this run computed, formatted as printed.
+    """
+    text = format(value, fmt) if isinstance(value, (int, float)) or hasattr(value, "__float__") \
+        else str(value)
+    number = float(value) if hasattr(value, "__float__") else None
+    args.numbers[name] = {"text": text,
+                          "value": number if number is None or math.isfinite(number) else str(number)}
+    return text
 
 
 def save(fig, args, stem):
     """Write `fig` as ``DIR/STEM.FORMAT``; close it unless windows are wanted."""
-    from twolink_ctl.plots import save_figure
     import matplotlib.pyplot as plt
+
+    from twolink_ctl.plotting import save_figure
 
     path = save_figure(fig, args.out / f"{stem}.{args.format}")
     args.written.append(path.name)
@@ -66,16 +86,23 @@ def save(fig, args, stem):
 
 
 def save_run_figures(result, args, names=None):
-    """The seed's seven figures of one run (and its summary page)."""
-    from twolink_ctl import plots
+    """The original's seven figures of one run (and its summary page)."""
+    import contextlib
 
-    for suffix, make in plots.FIGURES.items():
-        if names is None or suffix in names:
-            save(make(result), args, f"{result.law.name}_{suffix}")
+    from twolink_ctl import plotting
+
+    # With --show they are pyplot's figures, so that plt.show() opens them.
+    with plotting.pyplot_figures() if args.show else contextlib.nullcontext():
+        for suffix, make in plotting.FIGURES.items():
+            if names is None or suffix in names:
+                save(make(result), args, f"{result.law.name}_{suffix}")
 
 
 def finish(args):
-    """List what was written, and open the windows if ``--show``."""
+    """Write ``numbers.json``, list what was written, open the windows if ``--show``."""
+    if args.numbers:
+        (args.out / "numbers.json").write_text(json.dumps(args.numbers, indent=1) + "\n")
+        args.written.append("numbers.json")
     print(f"\nfiles written to {args.out}/:")
     print(textwrap.fill(", ".join(args.written), width=78, initial_indent="  ",
                         subsequent_indent="  ", break_on_hyphens=False))

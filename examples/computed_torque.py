@@ -1,6 +1,7 @@
 """Lesson 1: exact computed torque makes the tracking error a linear ODE.
 
-The seed's problem 1 (Lewis, Abdallah & Dawson, Example 3.4-1): the law
+Problem 1 of the original MATLAB solution (Lewis, Abdallah & Dawson,
+Example 3.4-1): the law
 
     tau = M(q) (ddq_d + Kv de + Kp e) + V(q, dq) + G(q)
 
@@ -9,13 +10,14 @@ joint's error ``e = q_d - q`` obeys
 
     e'' + Kv e' + Kp e = 0.
 
-With Kp = 100, Kv = 20 both roots of ``s^2 + 20 s + 100`` sit at s = -10:
-critically damped, and the solution is known in closed form,
+With Kv^2 = 4 Kp (Lewis's Kp = 100, Kv = 20) both roots of
+``s^2 + Kv s + Kp`` sit at s = -Kv/2: critically damped, and the solution is
+known in closed form,
 
-    e(t) = (e0 + (de0 + 10 e0) t) exp(-10 t).
+    e(t) = (e0 + (de0 + Kv/2 e0) t) exp(-Kv t / 2).
 
-This script simulates the nonlinear arm, draws the seed's seven figures, and
-compares the simulated error with that formula.
+This script simulates the nonlinear arm, draws the original's seven
+figures, and compares the simulated error with that formula.
 
 Run:  python examples/computed_torque.py [--out DIR] [--tf SECONDS] [--show]
 """
@@ -26,6 +28,7 @@ import _common
 import twolink_ctl as tc
 
 args = _common.arguments(__doc__, "computed_torque")
+record = _common.record
 
 # 1. Simulate law 1 on Lewis's scenario: the arm starts at q = (0.1, 0) rad,
 #    off the reference q_d(0) = (0, 0.1) rad, so there is an error to remove.
@@ -48,21 +51,44 @@ e0, de0 = result.e[:, :1], result.de[:, :1]
 t = result.t
 closed_form = (e0 + (de0 + rate * e0) * t) * np.exp(-rate * t)
 deviation = np.abs(result.e - closed_form)
+last_half = t >= args.tf / 2
 print(f"initial error: e(0) = {e0.ravel().tolist()} rad, "
       f"de(0) = [{de0[0, 0]:.6f}, {de0[1, 0]:.6f}] rad/s")
-print(f"max |e - closed form| over {t.size} samples: {deviation.max():.3e} rad")
-print(f"max |e| over the last half of the run: "
-      f"{result.metrics()['max_error_last_half']:.3e} rad")
+print(f"max |e - closed form| over {t.size} samples: "
+      f"{record(args, 'deviation', deviation.max(), '.1e')} rad")
 print(f"solver: {result.scenario.method}, rtol = {result.scenario.rtol:g}, "
       f"{result.nfev} right-hand side evaluations")
 
-# 4. The same run with the seed's ode23 settings (RK23, rtol 1e-3): its
-#    integration error is far larger than the physics it is meant to show.
-loose = tc.simulate("ct", tf=args.tf, **tc.SEED_SOLVER)
-loose_deviation = np.abs(loose.e - closed_form).max()
-print(f"with the seed's ode23 settings: max |e - closed form| = {loose_deviation:.3e} rad")
+# 4. The error itself, late in the run.  The closed form keeps falling; what
+#    the simulation shows instead is the solver's rounding floor, which a
+#    tighter tolerance lowers.
+floor = np.abs(result.e[:, last_half]).max()
+late = 10.0 ** np.ceil(np.log10(np.abs(closed_form[:, last_half]).max()))  # a power of ten above
+print(f"over the last half (t >= {args.tf / 2:g} s): the closed form is below "
+      f"{record(args, 'late_closed_form', late, '.0e')} rad,")
+print(f"   the simulated error reaches {record(args, 'floor', floor, '.1e')} rad: "
+      "the solver's floor, not the law")
+print(f"   the closed form at t = {args.tf:g} s: "
+      f"{record(args, 'final_closed_form', np.abs(closed_form[:, -1]).max(), '.1e')} rad")
+tolerance = 1e-12
+tight = tc.simulate("ct", tf=args.tf, rtol=tolerance, atol=tolerance)
+tight_floor = np.abs(tight.e[:, last_half]).max()
+print(f"   with rtol = atol = {record(args, 'tight_tolerance', tolerance, 'g')} the floor drops to "
+      f"{record(args, 'tight_floor', tight_floor, '.1e')} rad")
 
-# 5. Figures: the seed's seven (and a summary page), then the comparison.
+# 5. The same run with the original's ode23 settings (RK23, rtol 1e-3): its
+#    integration error is larger than the error it is meant to show, once
+#    the transient has decayed.
+loose = tc.simulate("ct", tf=args.tf, **tc.MATLAB_ODE23)
+loose_deviation = np.abs(loose.e - closed_form).max()
+print(f"with the original's ode23 settings: max |e - closed form| = "
+      f"{record(args, 'ode23_deviation', loose_deviation, '.1e')} rad")
+above = np.abs(closed_form).max(axis=0) >= loose_deviation
+dominates = t[min(np.flatnonzero(above)[-1] + 1, t.size - 1)] if above.any() else 0.0
+print(f"   larger than the true error |e| from t = "
+      f"{record(args, 'ode23_dominates', dominates, '.2g')} s on")
+
+# 6. Figures: the original's seven (and a summary page), then the comparison.
 _common.save_run_figures(result, args)
 
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
@@ -83,9 +109,10 @@ for joint in range(2):
 # Below ~1e-14 rad the simulated error is the solver's rounding, not physics.
 top.set_ylim(1e-17, 1.0)
 bottom.semilogy(t, np.abs(loose.e - closed_form).max(axis=0), color="0.45",
-                linewidth=1.0, label="either joint, seed's ode23 settings")
+                linewidth=1.0, label="either joint, the original's ode23 settings")
 top.set_ylabel("tracking error $|e|$ [rad]")
-top.set_title("Law ct: simulated error and $(e_0 + (\\dot e_0 + 10 e_0)\\,t)\\,e^{-10 t}$")
+top.set_title(f"Law ct: simulated error and $(e_0 + (\\dot e_0 + {rate:g} e_0)\\,t)\\,"
+              f"e^{{-{rate:g} t}}$")
 top.legend(loc="upper right")
 bottom.set_ylabel("$|e - e_{closed}|$ [rad]")
 bottom.set_xlabel("time $t$ [s]")

@@ -1,6 +1,6 @@
 """Lesson 2: what the Coriolis/centripetal torque V(q, dq) contributes.
 
-The seed's problem 2: law ``ct-gravity`` keeps the inertia and gravity
+Problem 2 of the original MATLAB solution: law ``ct-gravity`` keeps the inertia and gravity
 compensation of computed torque but leaves out ``V(q, dq)``:
 
     tau = M(q) (ddq_d + Kv de + Kp e) + G(q).
@@ -47,23 +47,36 @@ predicted = np.array([ct.forced_response(error_filter, t, drive[j]).outputs
                       for j in range(2)])
 
 last_half = t >= args.tf / 2
+record = _common.record
 for law, run in (("ct", exact), ("ct-gravity", no_coriolis)):
-    print(f"law {law:<11} max |e| per joint over the last half: "
-          f"{pair(np.abs(run.e[:, last_half]).max(axis=1), 'rad')}")
+    errors = np.abs(run.e[:, last_half]).max(axis=1)
+    record(args, f"{law}_error", errors.max(), ".0e" if law == "ct" else ".1e")
+    print(f"law {law:<11} max |e| per joint over the last half: {pair(errors, 'rad')}")
+print(f"the arm's speed: max |dq| per joint = "
+      f"{pair(np.abs(no_coriolis.dq).max(axis=1), 'rad/s', '.2f')}, "
+      f"max |q2| = {record(args, 'max_q2', np.abs(no_coriolis.q[1]).max(), '.2f')} rad")
+record(args, "max_dq", np.abs(no_coriolis.dq).max(), ".1f")
 print(f"neglected torque: max |V(q, dq)| per joint = {pair(np.abs(coriolis).max(axis=1), 'N m')}")
+record(args, "max_V", np.abs(coriolis).max(), ".1g")
 print(f"for scale, peak |tau| per joint = {pair(np.abs(no_coriolis.tau).max(axis=1), 'N m', '.2f')}")
+record(args, "peak_tau", np.abs(no_coriolis.tau).max(), ".0f")
 print(f"its acceleration: max |M^-1 V| per joint = {pair(np.abs(drive).max(axis=1), 'rad/s^2')}")
 print(f"max |e(ct-gravity) - e(ct)| per joint: {pair(np.abs(difference).max(axis=1), 'rad')}")
 # The filter's impulse response t exp(-10 t) is never negative, so its peak
 # gain on any signal is its DC gain 1/Kp: a bound that needs no simulation.
-print(f"bound: max |M^-1 V| / Kp per joint = {pair(np.abs(drive).max(axis=1) / kp, 'rad')}")
+bound = np.abs(drive).max(axis=1) / kp
+print(f"bound: max |M^-1 V| / Kp per joint = {pair(bound, 'rad')}")
+reached = np.abs(difference).max(axis=1) / bound
+print(f"the difference reaches {pair(100 * reached, '%', '.0f')} of the bound")
+record(args, "bound_reached", 100 * reached.max(), ".0f")
 residual = np.abs(difference - predicted).max(axis=1)
 print(f"max |difference - filtered M^-1 V| per joint = {pair(residual, 'rad')}")
-print(f"relative to the difference itself: "
-      f"{pair(residual / np.abs(difference).max(axis=1), '', '.1e')}")
+relative = residual / np.abs(difference).max(axis=1)
+print(f"relative to the difference itself: {pair(relative, '', '.1e')}")
+record(args, "relative_residual", relative.max(), ".0e")
 print("(the residue is the filter's linear interpolation of M^-1 V between samples)")
 
-# 4. Figures: the seed's seven for law 2, then what V does.
+# 4. Figures: the original's seven for law 2, then what V does.
 _common.save_run_figures(no_coriolis, args)
 
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)

@@ -1,6 +1,7 @@
 """Lesson 3: without acceleration feed-forward the error never dies out.
 
-The seed's problem 3: law ``pd-gravity`` drops ``ddq_d`` (and ``V``):
+Problem 3 of the original MATLAB solution: law ``pd-gravity`` drops
+``ddq_d`` (and ``V``):
 
     tau = M(q) (Kv de + Kp e) + G(q).
 
@@ -31,6 +32,7 @@ import twolink_ctl as tc
 from _common import pair
 
 args = _common.arguments(__doc__, "no_feedforward")
+record = _common.record
 
 # 1. Simulate law 3.
 result = tc.simulate("pd-gravity", tf=args.tf)
@@ -47,11 +49,15 @@ print(f"law pd-gravity: {result.law.formula}")
 print(f"reference: A = {pair(amplitude, 'rad', 'g')}, w = pi/P = {w:.6f} rad/s,")
 print(f"   |ddq_d| = A w^2 = {pair(amplitude * w**2, 'rad/s^2', '.6f')}")
 print(f"|1/(Kp - w^2 + j Kv w)| = {abs(response):.6e} s^2, "
-      f"phase {np.degrees(np.angle(response)):.2f} deg")
+      f"phase {record(args, 'phase', np.degrees(np.angle(response)), '.1f')} deg")
+record(args, "drive", amplitude[0] * w**2, ".5g")
+record(args, "denominator", 1 / abs(response), ".5g")
+record(args, "predicted", predicted[0], ".3e")
 
 # 3. The simulated amplitude: half the peak-to-peak error over whole cycles
 #    after the transient (exp(-10 t) is below 1e-8 of its start by t = 2 s).
 settle, cycle = 2.0, scenario.trajectory.cycle_time
+record(args, "settle", settle, "g")
 cycles = int((args.tf - settle) // cycle)
 if cycles < 1:
     raise SystemExit(f"--tf must be at least {settle + cycle:g} s for one whole "
@@ -64,6 +70,9 @@ print(f"   (half the peak-to-peak error over the last {cycles} cycles, "
       f"t >= {args.tf - cycles * cycle:g} s)")
 print(f"relative difference (simulated - predicted) / predicted: "
       f"{pair((simulated - predicted) / predicted, '', '+.3%')}")
+for j in range(2):
+    record(args, f"simulated{j + 1}", simulated[j], ".3e")
+    record(args, f"relative{j + 1}", 100 * (simulated[j] - predicted[j]) / predicted[j], "+.2f")
 
 # 4. Where the difference comes from: the Coriolis acceleration M^-1 V along
 #    the run.  Its bound, and the full linear equation with it included.
@@ -74,6 +83,13 @@ drive = np.linalg.solve(inertia, coriolis.T[..., None])[..., 0].T
 bound = np.abs(drive[:, window]).max(axis=1) / kp
 print(f"|simulated - predicted| = {pair(np.abs(simulated - predicted), 'rad')}")
 print(f"bound max |M^-1 V| / Kp = {pair(bound, 'rad')}")
+for j in range(2):
+    record(args, f"bound{j + 1}", bound[j], ".1e")
+# Why joint 2's share is the larger: M^-1 couples the joints.
+inverse = np.linalg.inv(tc.mass_matrix(np.zeros(2), arm))
+print(f"M(q)^-1 at q = 0: {np.round(inverse, 6).tolist()}")
+record(args, "inverse_mass", "[[" + "], [".join(", ".join(f"{v:g}" for v in row)
+                                                for row in inverse) + "]]")
 
 # The steady sinusoid the prediction describes: ddq_d through the filter.
 _, _, ddq_d = scenario.trajectory.desired(t)
@@ -90,8 +106,9 @@ full = free + coriolis_part + np.array(
     [ct.forced_response(error_filter, t, ddq_d[j]).outputs for j in range(2)])
 print(f"with M^-1 V in the forcing, max |e - linear solution|: "
       f"{pair(np.abs(result.e - full).max(axis=1), 'rad')}")
+record(args, "linear_residual", np.abs(result.e - full).max(), ".0e")
 
-# 5. Figures: the seed's seven for law 3, then the prediction.
+# 5. Figures: the original's seven for law 3, then the prediction.
 _common.save_run_figures(result, args)
 
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)

@@ -1,6 +1,7 @@
 """Lesson 4: the integral term, and why Ki must stay below Kp Kv.
 
-The seed's problem 4: law ``pid`` adds the integral of the error,
+Problem 4 of the original MATLAB solution: law ``pid`` adds the integral
+of the error,
 ``eps = integral of e dt``, to law 3:
 
     tau = M(q) (Kv de + Kp e + Ki eps) + G(q).
@@ -9,8 +10,8 @@ With M and G cancelled (and V small) each joint's error obeys
 
     e''' + Kv e'' + Kp e' + Ki e = d/dt (ddq_d + M^-1 V),
 
-whose characteristic polynomial is ``s^3 + Kv s^2 + Kp s + Ki``.  The seed
-notes "Ki < Kp*Kv"; this script shows that condition three ways:
+whose characteristic polynomial is ``s^3 + Kv s^2 + Kp s + Ki``.  The
+original notes "Ki < Kp*Kv"; this script shows that condition three ways:
 
 1. Routh-Hurwitz on the polynomial;
 2. the poles of the block diagram linearised by ``control.linearize``
@@ -32,6 +33,7 @@ from _common import pair
 from twolink_ctl import analysis
 
 args = _common.arguments(__doc__, "pid_and_stability")
+record = _common.record
 scenario = tc.Scenario()
 kp, kv, ki = scenario.kp, scenario.kv, scenario.ki
 
@@ -42,7 +44,8 @@ limit = analysis.ki_limit_routh_hurwitz(kp, kv)
 print(f"law pid: {tc.get_law('pid').formula}")
 print(f"gains: Kp = {kp:g} 1/s^2, Kv = {kv:g} 1/s, Ki = {ki:g} 1/s^3")
 print(f"Routh array, first column: 1, {kv:g}, (Kv Kp - Ki)/Kv = {(kv * kp - ki) / kv:g}, {ki:g}")
-print(f"1. Routh-Hurwitz: stable iff 0 < Ki < Kp Kv = {limit:g} 1/s^3")
+print(f"1. Routh-Hurwitz: stable iff 0 < Ki < Kp Kv = {record(args, 'limit', limit, 'g')} 1/s^3")
+record(args, "sqrt_kp", np.sqrt(kp), "g")
 
 # 2. Linearisation of the real diagram.  At rest (arm horizontal, constant
 #    reference) the linearised poles are the roots of the polynomial, twice
@@ -59,13 +62,19 @@ def poles_text(poles):
 
 
 print(f"poles at rest, linearised diagram: {poles_text(rest.poles[0])} 1/s (each twice)")
+slow = rest.poles[0][np.argmax(rest.poles[0].real)]
+record(args, "slow_pole", f"{slow.real:.2f} \\pm {abs(slow.imag):.2f}j")
+record(args, "slow_damping", -slow.real / abs(slow), ".2f")
 print(f"roots of s^3 + Kv s^2 + Kp s + Ki: {poles_text(cubic)} 1/s")
 linearized = analysis.ki_limit_linearized(scenario)
-print(f"2. linearisation: worst real part crosses zero at Ki = {linearized:.6f} 1/s^3")
+print(f"2. linearisation: worst real part crosses zero at Ki = "
+      f"{record(args, 'linearized', linearized, '.6f')} 1/s^3")
 print(f"   relative difference from Kp Kv: {abs(linearized - limit) / limit:.1e}")
 along = analysis.frozen_time_analysis("pid", scenario)
 print(f"   along the trajectory, {along.times.size} frozen times: worst real part "
       f"{along.max_real_part:.4f} 1/s,\n   verdict: {along.verdict}")
+record(args, "frozen_times", along.times.size, "d")
+record(args, "frozen_worst", along.max_real_part, ".3f")
 sweep = analysis.ki_sweep(scenario)
 
 # 3. Simulation of the nonlinear arm.  First at rest (q_d = 0, small initial
@@ -83,6 +92,12 @@ for factor in (0.9, 1.1):
     rate = np.polyfit(run.t[peaks], np.log(np.abs(run.e[0, peaks])), 1)[0]
     worst = np.roots([1.0, kv, kp, factor * limit]).real.max()
     growth[factor] = (rate, worst)
+    name = "below" if factor < 1 else "above"
+    record(args, f"{name}_factor", factor, "g")
+    record(args, f"{name}_ki", factor * limit, "g")
+    record(args, f"{name}_rate", rate, "+.5f")
+    record(args, f"{name}_pole", worst, "+.5f")
+    record(args, f"{name}_agreement", 100 * abs(rate - worst) / abs(worst), ".1g")
     print(f"   at rest, Ki = {factor:g} Kp Kv = {factor * limit:g}: e1's envelope grows "
           f"at {rate:+.5f} 1/s,\n      the worst pole's real part is {worst:+.5f} 1/s")
 #    Then on Lewis's trajectory, with the library's check (max |e| over the
@@ -115,7 +130,7 @@ cycle = scenario.trajectory.cycle_time
 simulated_points, runs = [], {}
 print("steady error amplitude per joint [rad] (whole cycles after the transient):")
 print(f"   {'Ki':>5}  {'predicted':<22}  {'simulated':<22}  window")
-for k in (0.0, 250.0, 500.0):
+for label, k in (("zero", 0.0), ("half", ki / 2), ("lewis", ki)):
     runs[k] = run = tc.simulate("pid", scenario, ki=k, tf=args.tf)
     cycles = int((args.tf - settling_time(k)) // cycle)
     if cycles < 1:
@@ -123,11 +138,15 @@ for k in (0.0, 250.0, 500.0):
     window = run.t >= args.tf - cycles * cycle
     measured = (run.e[:, window].max(axis=1) - run.e[:, window].min(axis=1)) / 2
     simulated_points.append((k, measured))
+    record(args, f"ki_{label}", k, "g")
+    record(args, f"predicted_{label}", steady_amplitude(k)[0], ".3e")
+    for j in range(2):
+        record(args, f"simulated_{label}_{j + 1}", measured[j], ".3e")
     print(f"   {k:5g}  {pair(steady_amplitude(k), '', '.4e'):<22}  "
           f"{pair(measured, '', '.4e'):<22}  t >= {args.tf - cycles * cycle:g} s")
 print("   (joint 2's shortfall is the uncancelled Coriolis term, as in lesson 3)")
 
-# 5. Figures: the seed's seven for law 4 (Ki = 500), the sweep, the runs.
+# 5. Figures: the original's seven for law 4 (Lewis's Ki), the sweep, the runs.
 _common.save_run_figures(runs[ki], args)
 
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
@@ -140,7 +159,7 @@ poles_ax.axhline(0.0, color="black", linewidth=0.8)
 for ax in (poles_ax, error_ax):
     ax.axvline(limit, color="#c0392b", linestyle=(0, (5, 3)),
                label=f"Routh-Hurwitz limit $K_p K_v$ = {limit:g}")
-    ax.axvline(ki, color="0.4", linestyle=":", label=f"seed's $K_i$ = {ki:g}")
+    ax.axvline(ki, color="0.4", linestyle=":", label=f"Lewis's $K_i$ = {ki:g}")
     ax.grid(True, alpha=0.35)
 poles_ax.set_ylabel("max Re(pole) [1/s]")
 poles_ax.set_title("Law pid: stability against $K_i$ (linearised at rest)")

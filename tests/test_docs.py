@@ -16,6 +16,7 @@ Conventions of the pages in ``docs/`` (the site itself is built by
 import contextlib
 import doctest
 import io
+import os
 import re
 from pathlib import Path
 
@@ -51,12 +52,24 @@ def runnable_pages():
 
 def test_the_pages_have_code_to_run():
     names = {p.relative_to(DOCS).as_posix() for p in runnable_pages()}
-    assert {"tutorial.md", "analysis.md", "matlab.md", "examples/block_diagram.md"} <= names
+    assert {"tutorial.md", "analysis.md", "matlab.md", "examples/my_law.md"} <= names
+
+
+@pytest.fixture
+def registry():
+    """Laws a page registers are gone after it, as for a reader's next session."""
+    import twolink_ctl as tc
+    before = dict(tc.LAWS)
+    yield
+    tc.LAWS.clear()
+    tc.LAWS.update(before)
 
 
 @pytest.mark.parametrize("page", runnable_pages(), ids=lambda p: p.relative_to(DOCS).as_posix())
-def test_page_code_runs_as_shown(page, tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)          # pages may write files
+def test_page_code_runs_as_shown(page, tmp_path, monkeypatch, registry):
+    # Pages may write files, and run from the source folder: examples/ is there.
+    (tmp_path / "examples").symlink_to(DOCS.parent / "examples")
+    monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("MPLBACKEND", "Agg")
     namespace = {"__name__": "__docs__"}
     found = blocks(page)
@@ -95,3 +108,197 @@ def run_doctest(code, namespace, name):
     runner.run(test, out=report.write, clear_globs=False)
     namespace.update(test.globs)     # DocTest works on a copy; later blocks need the names
     assert runner.failures == 0, report.getvalue()
+
+
+# --- The docstrings' reST, as the API pages show it ------------------------
+
+def _docs_module(name):
+    import importlib.util
+    import sys
+    pytest.importorskip("griffe")
+    spec = importlib.util.spec_from_file_location(f"_docs_{name}", DOCS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_docstring_rest_becomes_markdown():
+    rest = _docs_module("griffe_sphinx_roles").rest_to_markdown
+    text = rest("The dynamics are\n\n.. math::\n\n    M(q)\\,\\ddot q = \\tau\n\n"
+                "Use :func:`~twolink_ctl.simulation.simulate` and :math:`K_p`.\n\n"
+                "Written out::\n\n    [gains]\n    kp = 100.0\n\nA law::\n\n"
+                "    law = tc.get_law('pd')\n\nA picture::\n\n    a --> b\n\n"
+                "====  =====\nname  unit\n====  =====\n``m``   kg\n====  =====\n")
+    assert ".. math::" not in text and "::" not in text
+    assert "$$\nM(q)\\,\\ddot q = \\tau\n$$" in text
+    assert "Use `simulate` and $K_p$." in text
+    assert "Written out:\n\n```toml\n[gains]\nkp = 100.0\n```" in text
+    assert "A law:\n\n```python\nlaw = tc.get_law('pd')\n```" in text
+    assert "A picture:\n\n```text\na --> b\n```" in text
+    assert "| name | unit |\n|---|---|\n| ``m`` | kg |" in text
+    block = rest("Inputs\n------\ne[0], e[1] : tracking error\n    [rad]\n\n"
+                 "Parameters\n----------\nx : float\n\nIt works:\n\n>>> f(1)\n[1]\n\n"
+                 "Returns\n-------\nfloat\n    A number.\n\nThe rest is prose, not an entry.\n")
+    assert "**Inputs**\n\n- `e[0], e[1]`: tracking error [rad]\n" in block
+    assert "Parameters\n----------\nx : float" in block
+    assert "```pycon\n>>> f(1)\n[1]\n```" in block
+    assert "    A number.\n\nNotes\n-----\nThe rest is prose" in block
+
+
+def test_math_is_typeset_into_svg_or_stops_the_build():
+    pytest.importorskip("quickjax")
+    typeset = _docs_module("typeset")
+    html = typeset.typeset_html('<p>With <span class="arithmatex">\\(K_p &lt; 1\\)</span>:</p>'
+                                '<div class="arithmatex">\\[\\ddot e + K_v \\dot e = 0\\]</div>')
+    assert html.count("<svg") == 2 and "\\(" not in html and "\\[" not in html
+    assert 'aria-label="K_p &lt; 1"' in html
+    with pytest.raises(typeset.MathError, match="nosuchmacro"):
+        typeset.typeset_html('<span class="arithmatex">\\(\\nosuchmacro x\\)</span>')
+
+
+# --- The built site (``TWOLINK_SITE``: set by .ci/run after mkdocs build) --
+
+SITE = os.environ.get("TWOLINK_SITE")
+needs_site = pytest.mark.skipif(not SITE, reason="no built site: set TWOLINK_SITE to "
+                                "the folder `mkdocs build` wrote (.ci/run does)")
+
+_HIDDEN = re.compile(r"<(pre|code|svg|script|style)\b.*?</\1>", re.DOTALL)
+_TYPESET = re.compile(r'class="arithmatex math-typeset math-(?:inline|display)"><svg\b')
+_SOURCE_MATH = re.compile(r"\$\$.+?\$\$|(?<![\\$])\$(?!\s)[^$\n]+?(?<!\s)\$", re.DOTALL)
+_EXTERNAL = re.compile(r"<script\b[^>]*\bsrc=\"(?:https?:)?//|"
+                       r"<link\b[^>]*rel=\"stylesheet\"[^>]*href=\"(?:https?:)?//|"
+                       r"@import\s+url\(\s*['\"]?(?:https?:)?//")
+
+
+def site_pages():
+    if not SITE:
+        return []
+    return sorted(p for p in Path(SITE).rglob("*.html") if p.name != "404.html")
+
+
+def source_of(html_page):
+    """The Markdown page a built page came from (use_directory_urls)."""
+    relative = html_page.relative_to(SITE).parent
+    if relative == Path("."):
+        return DOCS / "index.md"
+    for candidate in (DOCS / relative.with_suffix(".md"), DOCS / relative / "index.md"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def source_formulas(page):
+    """The LaTeX formulas of a page's Markdown, and of the docstrings it includes."""
+    text = _FENCE.sub("", page.read_text(encoding="utf-8"))
+    text = re.sub(r"`[^`\n]*`", "", text)
+    count = len(_SOURCE_MATH.findall(text))
+    root = DOCS.parent
+    for module in re.findall(r"^::: *([\w.]+)", text, re.MULTILINE):
+        path = root / Path(*module.split("."))
+        for source in (path.with_suffix(".py"), path / "__init__.py"):
+            if source.is_file():
+                code = source.read_text(encoding="utf-8")
+                count += code.count(".. math::") + code.count(":math:`")
+    return count
+
+
+def visible_text(html):
+    return _HIDDEN.sub("", html)
+
+
+@needs_site
+def test_the_site_was_built():
+    assert (Path(SITE) / "index.html").is_file()
+    assert len(site_pages()) >= 10
+
+
+@needs_site
+@pytest.mark.parametrize("page", site_pages(), ids=lambda p: p.relative_to(SITE).as_posix())
+def test_built_page_shows_no_markup_leftovers(page):
+    html = page.read_text(encoding="utf-8")
+    text = visible_text(html)
+    assert ".. math::" not in text
+    ends = re.findall(r"[^\s<>]{0,40}::\s*</(?:p|li|dd|td|div)>", text)
+    assert not ends, f"a reST literal-block marker left in the page: {ends}"
+    assert "nan rad/s" not in text
+    assert not _EXTERNAL.search(html), _EXTERNAL.search(html)
+    assert 'class="arithmatex">' not in html, "a formula was not typeset"
+    assert not re.search(r"\\\(|\\\[|\$\$", text), "raw LaTeX left in the page"
+    words = re.findall(r"\w*\s+seeds?\b|\bseed\w*", re.sub(r"<[^>]+>", " ", text), re.I)
+    assert all(w.strip().lower() == "random seed" for w in words), words
+
+
+@needs_site
+@pytest.mark.parametrize("page", site_pages(), ids=lambda p: p.relative_to(SITE).as_posix())
+def test_built_page_typesets_the_math_its_source_has(page):
+    source = source_of(page)
+    if source is None:
+        pytest.skip("no Markdown source (a page the theme makes)")
+    expected = source_formulas(source)
+    typeset = len(_TYPESET.findall(page.read_text(encoding="utf-8")))
+    assert typeset >= expected, f"{source.name}: {expected} formulas in the source, " \
+                                f"{typeset} typeset"
+
+
+# --- The README's numbers ---------------------------------------------------
+
+README = DOCS.parent / "README.md"
+
+
+def test_readme_accuracy_claims_hold(default_results):
+    """The README's solver claims, to the order of magnitude it states them."""
+    import numpy as np
+
+    import twolink_ctl as tc
+
+    text = README.read_text(encoding="utf-8")
+    default, = re.findall(r"closed-form error to about (\S+) rad", text)
+    loose, = re.findall(r"are off by about (\S+) rad", text)
+    crossing = re.search(r"once the first second has passed", text)
+    exact = default_results["ct"]
+    e0, de0, rate = exact.e[:, :1], exact.de[:, :1], exact.scenario.kv / 2
+    closed_form = (e0 + (de0 + rate * e0) * exact.t) * np.exp(-rate * exact.t)
+    original = tc.simulate("ct", **tc.MATLAB_ODE23)
+    measured = {float(default): np.abs(exact.e - closed_form).max(),
+                float(loose): np.abs(original.e - closed_form).max()}
+    for claimed, value in measured.items():
+        assert round(np.log10(value)) == round(np.log10(claimed)), (claimed, value)
+    # "more than the true error once the first second has passed"
+    assert crossing
+    later = exact.t >= 1.0
+    assert np.abs(closed_form[:, later]).max() < measured[float(loose)]
+
+
+def prose(page):
+    """A page's text without code, math, the build's numbers ``{{ }}`` and link targets."""
+    text = _FENCE.sub("", page.read_text(encoding="utf-8"))
+    for pattern in (r"`[^`\n]*`", r"\$\$.+?\$\$", r"\$[^$\n]+\$", r"\{\{[^}]*\}\}",
+                    r"\]\([^)]*\)", r"^ *--8<--.*$", r"^[#!?].*$"):
+        text = re.sub(pattern, " ", text, flags=re.DOTALL | re.MULTILINE)
+    return text
+
+
+#: Numbers that are names, not results: the book's example and section
+#: numbers, and the oldest Python the package supports.
+_NAMES = re.compile(r"Example 3\.[24]-[12]|Python 3\.10")
+
+
+@pytest.mark.parametrize("page", pages(), ids=lambda p: p.relative_to(DOCS).as_posix())
+def test_no_number_in_the_prose_is_typed_by_hand(page):
+    """Decimals and powers of ten in the prose come from the build (``{{ name }}``)."""
+    typed = re.findall(r"(?<![\w.])[-+−]?\d+(?:\.\d+(?:e[-+]?\d+)?|e[-+]?\d+)(?![\w.])",
+                       _NAMES.sub(" ", prose(page)))
+    assert not typed, f"{page.name}: numbers typed by hand: {typed}"
+
+
+@needs_site
+@pytest.mark.parametrize("page", [p for p in site_pages() if "examples" in p.parts],
+                         ids=lambda p: p.relative_to(SITE).as_posix())
+def test_lesson_page_output_names_the_folder_its_command_writes(page):
+    source = source_of(page)
+    command = re.search(r"^python examples/(\w+)\.py(?: --out (\S+))?$",
+                        source.read_text(encoding="utf-8"), re.MULTILINE)
+    assert command, f"{source.name} shows no 'python examples/NAME.py' command"
+    folder = command.group(2) or f"results/examples/{command.group(1)}"
+    assert f"files written to {folder.rstrip('/')}/:" in page.read_text(encoding="utf-8")

@@ -18,11 +18,12 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 #: Command-line options of each lesson in the test run.
 OPTIONS = {
-    "computed_torque": ["--tf", "6"],
+    "computed_torque": [],      # the whole 10 s: its second half shows the solver's floor
     "dropping_coriolis": ["--tf", "6"],
     "no_feedforward": ["--tf", "6"],
     "pid_and_stability": ["--tf", "8"],
-    "block_diagram": ["--tf", "6"],
+    "my_law": ["--tf", "6"],
+    "pd_without_inertia": ["--tf", "8"],
 }
 
 SEVEN_FIGURES = ("angles", "velocities", "phase", "tool_desired", "tool_path",
@@ -72,9 +73,10 @@ def runs(tmp_path_factory):
             return finished[name]
 
     yield Runs()
-    for process, _ in started.values():
-        if process.poll() is None:
-            process.kill()
+    for name, (process, _) in started.items():
+        if name not in finished:          # not asked for (-k): stop it, close its pipes
+            if process.poll() is None:
+                process.kill()
             process.communicate()
 
 
@@ -92,8 +94,18 @@ def test_computed_torque_follows_the_closed_form(runs):
     # solution up to the solver's tolerance (1e-10), not 1e-4 like ode23.
     deviation, = numbers(r"max \|e - closed form\| over \d+ samples: NUMBERS rad", text)
     assert deviation < 1e-9
-    seed, = numbers(r"seed's ode23 settings: max \|e - closed form\| = NUMBERS rad", text)
-    assert 1e-6 < seed < 1e-3
+    original, = numbers(r"original's ode23 settings: max \|e - closed form\| = NUMBERS rad",
+                        text)
+    assert 1e-6 < original < 1e-3
+    # What the simulation shows late in the run is the solver's floor: the
+    # closed form itself is far below it, and a tighter tolerance lowers it.
+    floor, = numbers(r"the simulated error reaches NUMBERS rad", text)
+    tight, = numbers(r"with rtol = atol = 1e-12 the floor drops to NUMBERS rad", text)
+    assert tight < floor / 10 and floor < 1e-11
+    e0, de0, rate = np.array([-0.1, 0.1]), np.array([0.1 * np.pi, 0.0]), 10.0
+    final, = numbers(r"the closed form at t = 10 s: NUMBERS rad", text)
+    np.testing.assert_allclose(final, np.abs((e0 + (de0 + rate * e0) * 10) * np.exp(-100)).max(),
+                               rtol=0.05)
     assert_figures(out, [f"ct_{n}" for n in SEVEN_FIGURES] + ["ct_summary", "ct_closed_form"])
 
 
@@ -165,18 +177,113 @@ def test_pid_limit_three_ways(runs):
     assert_figures(out, [f"pid_{n}" for n in SEVEN_FIGURES] + ["ki_sweep"])
 
 
-def test_block_diagram_rebuilds_law_3_and_draws_itself(runs):
-    text, out = runs["block_diagram"]
-    check, = numbers(r"law 3 rebuilt by hand: max \|e - e of tc.simulate\('pd-gravity'\)\| = "
-                     r"NUMBERS rad", text)
-    assert check < 1e-12
-    own = numbers(r"PD \+ gravity \(no M\(q\)\): +NUMBERS rad", text)
-    law3 = numbers(r"law 3, M\(q\)\(Kv de \+ Kp e\) \+ G: NUMBERS rad", text)
-    assert np.all(own > law3)
-    assert "controller --tau--> arm" in text and "arm --q--> tracking_error (-)" in text
-    dot = (out / "my_closed_loop.dot").read_text()
-    assert dot.startswith('digraph "my_closed_loop"')
-    assert_figures(out, ["my_law"])
+def flat_loop(torque, t_eval, x0=(0.1, 0.0, 0.0, 0.0), amplitude=0.1, tf=None):
+    """An independent closed loop: Lewis's arm written out here, the law `torque`."""
+    from scipy.integrate import solve_ivp
+
+    m1 = m2 = a1 = a2 = 1.0
+    g, w = 9.8, np.pi
+
+    def arm_terms(q, dq):
+        c2, s2 = np.cos(q[1]), np.sin(q[1])
+        m = np.array([[(m1 + m2) * a1**2 + m2 * a2**2 + 2 * m2 * a1 * a2 * c2,
+                       m2 * a2**2 + m2 * a1 * a2 * c2],
+                      [m2 * a2**2 + m2 * a1 * a2 * c2, m2 * a2**2]])
+        v = np.array([-m2 * a1 * a2 * (2 * dq[0] * dq[1] + dq[1]**2) * s2,
+                      m2 * a1 * a2 * dq[0]**2 * s2])
+        grav = np.array([(m1 + m2) * g * a1 * np.cos(q[0]) + m2 * g * a2 * np.cos(q[0] + q[1]),
+                         m2 * g * a2 * np.cos(q[0] + q[1])])
+        return m, v, grav
+
+    def reference(t):
+        q_d = amplitude * np.array([np.sin(w * t), np.cos(w * t)])
+        dq_d = amplitude * w * np.array([np.cos(w * t), -np.sin(w * t)])
+        return q_d, dq_d, -w**2 * q_d
+
+    def f(t, x):
+        q, dq = x[:2], x[2:]
+        m, v, grav = arm_terms(q, dq)
+        tau = torque(q, dq, *reference(t), arm_terms)
+        return np.concatenate([dq, np.linalg.solve(m, tau - v - grav)])
+
+    done = solve_ivp(f, (0.0, t_eval[-1]), x0, method="DOP853", t_eval=t_eval,
+                     rtol=1e-10, atol=1e-10)
+    q_d = np.array([reference(t)[0] for t in t_eval]).T
+    return q_d - done.y[:2]
+
+
+def steady_amplitude(e, t, since):
+    window = t >= since
+    return (e[:, window].max(axis=1) - e[:, window].min(axis=1)) / 2
+
+
+def test_my_law_runs_from_its_file_and_matches_its_equations(runs):
+    text, out = runs["my_law"]
+    assert "registered law pd-feedforward" in text
+    check, = numbers(r"max \|q - q_plain\| = NUMBERS rad", text)
+    assert check < 1e-9
+    kp, kv = 100.0, 20.0
+
+    def pd_feedforward(q, dq, q_d, dq_d, ddq_d, arm_terms):
+        m, v, grav = arm_terms(q_d, dq_d)
+        return m @ ddq_d + v + grav + kp * (q_d - q) + kv * (dq_d - dq)
+
+    def pd(q, dq, q_d, dq_d, ddq_d, arm_terms):
+        return arm_terms(q, dq)[2] + kp * (q_d - q) + kv * (dq_d - dq)
+
+    t = np.linspace(0.0, 6.0, 1000)
+    for name, torque in (("pd-feedforward", pd_feedforward), ("pd", pd)):
+        printed = numbers(rf"over the last half, {name} *\n +NUMBERS rad", text)
+        independent = np.abs(flat_loop(torque, t)[:, t >= 3.0]).max(axis=1)
+        np.testing.assert_allclose(printed, independent, rtol=2e-3)
+    assert_figures(out, ["my_law", "pd-feedforward_errors"])
+
+
+def test_my_law_file_runs_through_the_simulate_command(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "twolink_ctl.simulate", "--law",
+                           f"{EXAMPLES / 'my_law.py'}:pd_feedforward", "--no-plots",
+                           "--tf", "2", "--out", str(tmp_path)],
+                          capture_output=True, text=True, env=dict(os.environ, MPLBACKEND="Agg"))
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "pd-feedforward.csv").is_file()
+
+
+def test_pd_lesson_matches_an_independent_computation(runs):
+    text, out = runs["pd_without_inertia"]
+    kp, kv = 100.0, 20.0
+    # Regulation: W = 1/2 dq'M dq + 1/2 Kp |e|^2 never grows (dW/dt = -Kv |dq|^2).
+    rise, = numbers(r"largest change of W between samples: NUMBERS J", text)
+    assert rise <= 1e-9
+    balance, = numbers(r"relative mismatch NUMBERS", text)
+    assert balance < 1e-2
+    # At rest at q = 0: M = [[5, 2], [2, 1]] for Lewis's arm, so
+    # det(M s^2 + Kv s + Kp I) = (5s^2 + 20s + 100)(s^2 + 20s + 100) - 4 s^4.
+    quartic = np.polymul([5, kv, kp], [1, kv, kp]) - np.array([4, 0, 0, 0, 0])
+    roots = np.roots(quartic)
+    printed = re.search(r"poles of the linearised diagram: +(.*) 1/s", text).group(1)
+    values = []
+    for part in printed.split(", "):
+        real, _, imag = part.partition(" +/- ")
+        values.append(complex(float(real), float(imag.rstrip("j")) if imag else 0.0))
+    expected = sorted({(round(r.real, 4), round(abs(r.imag), 4)) for r in roots})
+    np.testing.assert_allclose(sorted((v.real, v.imag) for v in values), expected, atol=2e-4)
+    # Tracking: the simulated steady error against an independent flat
+    # integration of tau = Kp e + Kv de + G(q).
+    def pd(q, dq, q_d, dq_d, ddq_d, arm_terms):
+        return arm_terms(q, dq)[2] + kp * (q_d - q) + kv * (dq_d - dq)
+
+    t = np.linspace(0.0, 8.0, 1000)
+    since = float(re.search(rf"whole cycles from t = ({NUMBER}) s", text).group(1))
+    simulated = numbers(r"pd, simulated: +NUMBERS rad", text)
+    np.testing.assert_allclose(simulated, steady_amplitude(flat_loop(pd, t), t, since),
+                               rtol=2e-3)
+    # The linear prediction |H(jw) Q|, H = (M s^2 + Kv s + Kp)^-1 M s^2 at q = 0.
+    m, s = np.array([[5.0, 2.0], [2.0, 1.0]]), 1j * np.pi
+    h = np.linalg.solve(m * s**2 + kv * s * np.eye(2) + kp * np.eye(2), m * s**2)
+    predicted = numbers(r"pd, predicted \(linearised at q = 0\): +NUMBERS rad", text)
+    np.testing.assert_allclose(predicted, np.abs(h @ np.array([-0.1j, 0.1])), rtol=1e-3)
+    assert np.all(np.abs(simulated - predicted) / predicted < 0.02)
+    assert_figures(out, ["pd_lesson", "pd_errors"])
 
 
 def test_a_bad_option_is_one_line_and_exit_2(tmp_path):
