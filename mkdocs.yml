@@ -81,6 +81,7 @@ nav:
       - 5. A law of your own, in a file: examples/my_law.md
       - 6. PD + gravity, no inertia model: examples/pd_without_inertia.md
   - Linearised analysis: analysis.md
+  - Robustness: robustness.md
   - Performance: performance.md
   - From the MATLAB original: matlab.md
   - API reference:

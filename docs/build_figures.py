@@ -47,9 +47,15 @@ EXAMPLES = ROOT / "examples"
 LESSON_OUTPUT = Path("results", "examples")
 
 
+#: Lessons that run longest (robustness: about 1,300 simulations), started
+#: first so that the others run beside them instead of after them.
+LONGEST_LESSONS = ("robustness",)
+
+
 def lessons():
-    """The lesson scripts: ``examples/*.py`` but ``_common.py``."""
-    return sorted(p.stem for p in EXAMPLES.glob("*.py") if not p.name.startswith("_"))
+    """The lesson scripts: ``examples/*.py`` but ``_common.py``, the longest first."""
+    names = sorted(p.stem for p in EXAMPLES.glob("*.py") if not p.name.startswith("_"))
+    return sorted(names, key=lambda name: name not in LONGEST_LESSONS)
 
 
 def run_lesson(name):

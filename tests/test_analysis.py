@@ -22,6 +22,7 @@ import pytest
 import control as ct
 import twolink_ctl as tc
 from twolink_ctl import analysis
+from twolink_ctl.analysis.margins import _structured_singular_value
 from reference import LAW_NUMBER, flat_rhs
 
 # A double pole of a matrix known to ~1e-11 relative moves by about
@@ -247,7 +248,7 @@ def test_disk_margin_at_rest_matches_the_siso_formula():
 def test_structured_singular_value_equals_the_scaled_singular_value(rng):
     matrices = rng.normal(size=(8, 2, 2)) + 1j * rng.normal(size=(8, 2, 2))
     d = np.exp(np.linspace(-6, 6, 4001))
-    for matrix, mu in zip(matrices, analysis._structured_singular_value(matrices)):
+    for matrix, mu in zip(matrices, _structured_singular_value(matrices)):
         scaled = [np.linalg.norm(matrix * np.array([[1, x], [1 / x, 1]]), 2) for x in d]
         assert mu == pytest.approx(min(scaled), rel=1e-5)
         assert mu <= min(scaled) * (1 + 1e-12)
@@ -365,7 +366,7 @@ def test_bad_times_are_parameter_errors():
 def test_figures_have_the_expected_structure(pid_report, tmp_path):
     import matplotlib.pyplot as plt
 
-    from twolink_ctl import analysis_plots
+    from twolink_ctl.plotting import analysis as analysis_plots
 
     fig = analysis_plots.pole_map(pid_report)
     ax = fig.axes[0]
@@ -386,7 +387,7 @@ def test_figures_have_the_expected_structure(pid_report, tmp_path):
 
 
 def test_pole_map_zoom_is_a_real_window_when_the_dominant_pole_is_at_the_origin():
-    from twolink_ctl.analysis_plots import _zoom_window
+    from twolink_ctl.plotting.analysis import _zoom_window
 
     (x0, x1), (y0, y1) = _zoom_window(np.array([0.0, -2 + 1j, -2 - 1j]), 0.0)
     assert x1 > x0 and y1 > y0

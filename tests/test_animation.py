@@ -12,8 +12,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 from PIL import Image  # noqa: E402
 
 import twolink_ctl as tc  # noqa: E402
-from twolink_ctl.animation import (DEFAULT_FPS, MIN_FRAMES, GifWriter,  # noqa: E402
-                                   arm_animation, frame_indices, save_arm_gif)
+from twolink_ctl.plotting.animation import (DEFAULT_FPS, MIN_FRAMES,  # noqa: E402
+                                            GifWriter, arm_animation, frame_indices,
+                                            save_arm_gif)
 
 
 @pytest.fixture(scope="module")

@@ -97,7 +97,7 @@ BAD_INPUT = [
     (["--law", "ctt"], "did you mean 'ct'"),
     (["--kp", "-1"], "kp must be positive"),
     (["--kv", "0"], "kv must be positive"),
-    (["--ki", "-5"], "ki must not be negative"),
+    (["--ki", "-5"], "ki = -5.0 is outside the range 0 to 1e+10"),
     (["--kp", "abc"], "not a number: 'abc'"),
     (["--kv", "inf"], "not a finite number"),
     (["--times", "0"], "must be at least 1"),

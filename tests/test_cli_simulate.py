@@ -21,10 +21,12 @@ import numpy as np
 import pytest
 
 import twolink_ctl as tc
-from twolink_ctl import cli, simulation
-from twolink_ctl.simulate import COMPARISON_COLUMNS, main
+from twolink_ctl import simulation
+from twolink_ctl.cli import output
+from twolink_ctl.cli.simulate import COMPARISON_COLUMNS
+from twolink_ctl.simulate import main
 
-LAW_NAMES = ("ct", "ct-gravity", "pd-gravity", "pid")
+LAW_NAMES = tuple(tc.LAWS)
 SEVEN = ("angles", "velocities", "phase", "tool_desired", "tool_path", "torques", "errors")
 SHORT = ["--tf", "2", "--samples", "201"]
 PROG = "python -m twolink_ctl.simulate"
@@ -99,13 +101,18 @@ def test_summary_row_shows_the_runs_own_numbers(pid_run):
     header = next(i for i, line in enumerate(lines) if line.startswith("law "))
     assert "max |e|" in lines[header] and "RHS" in lines[header]
     assert "[rad]" in lines[header + 1] and "[N m]" in lines[header + 1]
+    assert "2nd half" in lines[header + 1]
     row = lines[header + 2].split()
     m = tc.simulate("pid", tf=2.0, samples=201).metrics()
     assert row[0] == "pid"
-    assert row[1:5] == [f"{m[k]:.2e}" for k in ("max_error", "max_error_last_half",
-                                                  "rms_error", "final_error")]
-    assert row[5:7] == [f"{v:.4g}" for v in m["peak_torque"]]
-    assert row[7] == "DOP853" and int(row[8]) > 100
+    # It leads with the error after the transient; the whole run's max |e|
+    # (the initial error, 0.1 for every law) is not shown.  Every number
+    # has four significant digits.
+    assert row[1:4] == [f"{m[k]:.4g}" for k in ("max_error_last_half", "rms_error",
+                                                 "final_error")]
+    assert f"{m['max_error']:.4g}" not in row
+    assert row[4:6] == [f"{v:.4g}" for v in m["peak_torque"]]
+    assert row[6] == tc.Scenario().method and int(row[7]) > 100
     assert lines[-1].startswith("wrote 11 files to ")
     assert all(len(line) <= 90 for line in lines[header:header + 3])
 
@@ -142,7 +149,8 @@ def test_a_model_file_and_an_override(tmp_path):
     assert status == 0, stderr
     assert "Kp = 64, Kv = 16" in stdout
     _, columns = read_csv(tmp_path / "ct.csv")
-    r = tc.simulate("ct", kp=64.0, kv=16.0, tf=1.0, samples=11)
+    model = tc.Scenario.from_file(MODELS / "lewis_3_4_1.toml")
+    r = tc.simulate("ct", model, kp=64.0, kv=16.0, tf=1.0, samples=11)
     np.testing.assert_array_equal(columns[1:3], r.q)
 
 
@@ -169,7 +177,7 @@ def test_comparison_csv_is_the_summary_table(all_run):
         m = tc.simulate(row["law"], tf=2.0, samples=101).metrics()
         assert float(row["max_error_last_half"]) == m["max_error_last_half"]
         assert float(row["peak_torque2"]) == m["peak_torque"][1]
-        assert row["diverged_at"] == "" and row["method"] == "DOP853"
+        assert row["diverged_at"] == "" and row["method"] == tc.Scenario().method
     # The lesson in one column: exact computed torque tracks best.
     late = {row["law"]: float(row["max_error_last_half"]) for row in rows}
     assert late["ct"] < late["ct-gravity"] < late["pd-gravity"]
@@ -223,7 +231,7 @@ def test_help_explains_units_and_shows_examples():
     status, stdout, _ = run_main("--help")
     assert status == 0
     for text in ("[1/s^2]", "[1/s]", "[1/s^3]", "[s]", "[rad, rad, rad/s, rad/s]",
-                 "--seed-solver", "--animate", "--log-errors", "run.json", "exit status"):
+                 "--matlab-ode23", "--animate", "--log-errors", "run.json", "exit status"):
         assert text in stdout, text
     examples = stdout.split("examples:")[1].split("files written")[0]
     assert examples.count(f"{PROG}") >= 3
@@ -252,7 +260,7 @@ def test_a_diverged_run_still_writes_its_partial_files(diverged_run):
     # The CSV ends at the last sample before the bound was crossed.
     assert columns[0, -1] <= r.diverged_at < columns[0, -1] + (r.t[1] - r.t[0])
     record = json.loads((out / "run.json").read_text())
-    assert record["status"] == "failed"
+    assert record["status"] == "diverged"
     assert record["results"][0]["diverged_at"] == r.diverged_at
 
 
@@ -295,7 +303,8 @@ def test_ctrl_c_stops_with_one_line_and_130_keeping_finished_files(tmp_path, mon
 
 
 def test_solver_advice_is_one_line_not_a_python_warning(tmp_path):
-    status, _, stderr = run_main("--law", "ct", "--rtol", "1e-20", "--tf", "0.2",
+    # rtol = 1e-14 is accepted, and below what scipy can meet: it says so.
+    status, _, stderr = run_main("--law", "ct", "--rtol", "1e-14", "--tf", "0.2",
                                  "--samples", "3", "--no-plots", "--out", tmp_path)
     assert status == 0
     assert stderr.startswith(f"{PROG}: warning: law ct: solver: ")
@@ -314,12 +323,12 @@ BAD_INPUT = [
     # (arguments, pattern the error message must contain)
     (["--law", "foo"], "unknown control law 'foo' (allowed: ct (1), ct-gravity (2)"),
     (["--law", "5"], "unknown control law '5'"),
-    (["--law", "pdi"], "did you mean 'pid'?"),
+    (["--law", "pdi"], "did you mean 'pd' or 'pid'?"),
     (["--kp", "abc"], "argument --kp: not a number: 'abc'"),
     (["--kv", "nan"], "argument --kv: not a finite number: 'nan'"),
     (["--kp", "0"], "kp must be positive, got 0.0"),
     (["--kv", "-20"], "kv must be positive, got -20.0"),
-    (["--ki", "-1"], "ki must not be negative, got -1.0"),
+    (["--ki", "-1"], "ki = -1.0 is outside the range 0 to 1e+10"),
     (["--samples", "1"], "samples must be at least 2, got 1"),
     (["--samples", "10.5"], "argument --samples: not a whole number: '10.5'"),
     (["--tf", "-1"], "tf must be positive, got -1.0"),
@@ -328,9 +337,9 @@ BAD_INPUT = [
     (["--x0", "0.1", "0", "0", "inf"], "argument --x0: not a finite number: 'inf'"),
     (["--method", "ode23"], "unknown solver method 'ode23' (allowed: RK45, RK23"),
     (["--rtol=-1e-6"], "rtol must be positive, got -1e-06"),
-    (["--seed-solver", "--method", "RK45"], "--seed-solver sets method, rtol and atol; "
-                                            "do not also give --method"),
-    (["--seed-solver", "--rtol", "1e-3", "--atol", "1e-6"], "do not also give --atol, --rtol"),
+    (["--matlab-ode23", "--method", "RK45"], "--matlab-ode23 sets method, rtol and atol; "
+                                             "do not also give --method"),
+    (["--matlab-ode23", "--rtol", "1e-3", "--atol", "1e-6"], "do not also give --atol, --rtol"),
     (["--format", "jpg"], "argument --format: invalid choice: 'jpg'"),
     (["--show", "--no-plots"], "--show needs the figures"),
     (["--speed", "2"], "unrecognized arguments: --speed 2"),
@@ -338,7 +347,8 @@ BAD_INPUT = [
     (["--model", "{tmp}/missing.toml"], "missing.toml: model file not found"),
     (["--model", "{tmp}"], "model file is a directory"),
     (["--model", "{typo}"], "typo.toml, line 26: unknown key gains.kvv (did you mean 'kv'?)"),
-    (["--model", "{negative_mass}"], "mass.toml, line 7: arm.m1 must be positive, got -1.0"),
+    (["--model", "{negative_mass}"],
+     "mass.toml, line {m1_line}: arm.m1 must be positive, got -1.0"),
     (["--model", "{not_toml}"], "not_toml.toml, line 1: not valid TOML"),
     (["--model", "{bad_record}"], "run.json: unknown control law 'computed'"),
     (["--out", "{a_file}"], "output folder '{a_file}' is a file, not a folder"),
@@ -355,6 +365,8 @@ def bad_inputs(tmp_path):
     record = {"scenario": tc.Scenario().to_dict(), "laws": ["computed"]}
     return {
         "tmp": str(tmp_path),
+        "m1_line": 1 + next(i for i, line in enumerate(lewis.splitlines())
+                            if line.startswith("m1 = 1.0")),
         "typo": str(_write(tmp_path / "typo.toml", lewis.replace("kv = 20.0", "kvv = 20.0"))),
         "negative_mass": str(_write(tmp_path / "mass.toml",
                                     lewis.replace("m1 = 1.0", "m1 = -1.0", 1))),
@@ -392,7 +404,7 @@ def test_an_unwritable_output_folder_exits_2(tmp_path, monkeypatch):
 
     # Root may write anywhere, so the refusal is simulated where the folder
     # is probed.
-    monkeypatch.setattr(cli.tempfile, "TemporaryFile", refused)
+    monkeypatch.setattr(output.tempfile, "TemporaryFile", refused)
     status, _, stderr = run_main("--law", "ct", "--out", out)
     assert status == 2
     assert f"cannot write to output folder '{out}': Permission denied" in stderr

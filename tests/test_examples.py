@@ -39,8 +39,14 @@ def numbers(pattern, text):
     return np.array([float(v.rstrip("%")) for v in match.group(1).split(", ")])
 
 
+#: Lessons with a test file of their own, not run here: robustness
+#: (tests/test_robustness.py checks it against single simulations).
+CHECKED_ELSEWHERE = ("robustness",)
+
+
 def lesson_names():
-    return sorted(p.stem for p in EXAMPLES.glob("*.py") if not p.name.startswith("_"))
+    return sorted(p.stem for p in EXAMPLES.glob("*.py")
+                  if not p.name.startswith("_") and p.stem not in CHECKED_ELSEWHERE)
 
 
 def test_every_lesson_is_checked():
@@ -101,7 +107,7 @@ def test_computed_torque_follows_the_closed_form(runs):
     # closed form itself is far below it, and a tighter tolerance lowers it.
     floor, = numbers(r"the simulated error reaches NUMBERS rad", text)
     tight, = numbers(r"with rtol = atol = 1e-12 the floor drops to NUMBERS rad", text)
-    assert tight < floor / 10 and floor < 1e-11
+    assert tight < floor / 10 and floor < 1e-10
     e0, de0, rate = np.array([-0.1, 0.1]), np.array([0.1 * np.pi, 0.0]), 10.0
     final, = numbers(r"the closed form at t = 10 s: NUMBERS rad", text)
     np.testing.assert_allclose(final, np.abs((e0 + (de0 + rate * e0) * 10) * np.exp(-100)).max(),

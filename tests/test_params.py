@@ -24,7 +24,8 @@ def response(law, params):
 ])
 def test_params_give_what_a_rebuilt_diagram_gives(law, override):
     via_params = response(law, override)
-    rebuilt = tc.simulate(law, tf=3.0, samples=301, rtol=1e-11, atol=1e-11, **override)
+    rebuilt = tc.simulate(law, tf=3.0, samples=301, method="DOP853", rtol=1e-11, atol=1e-11,
+                          **override)
     labels = list(via_params.output_labels)
     for name, signal in (("q", rebuilt.q), ("tau", rebuilt.tau)):
         rows = [labels.index(f"{name}[{i}]") for i in (0, 1)]

@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import twolink_ctl as tc  # noqa: E402
-from twolink_ctl import plots  # noqa: E402
+from twolink_ctl import plotting as plots  # noqa: E402
 
 TF, SAMPLES = 2.0, 201
 
@@ -117,7 +117,7 @@ def test_a_diverged_run_says_so_in_the_title(diverged, name):
             assert ax.get_xlim()[1] == pytest.approx(diverged.diverged_at)
 
 
-# -- the seed's figures, one by one ---------------------------------------------
+# -- the original's figures, one by one -----------------------------------------
 
 def test_angles_real_solid_with_markers_desired_dashed_on_top(pid):
     fig = plots.angles_figure(pid)
@@ -173,7 +173,7 @@ def test_phase_planes_plot_rate_against_angle_and_one_desired_cycle(pid):
         assert ax.get_xlabel() == f"$q_{n}$ [rad]"
 
 
-def test_desired_tool_path_uses_the_seeds_x_time_y_axes(pid):
+def test_desired_tool_path_uses_the_originals_x_time_y_axes(pid):
     fig = plots.tool_desired_figure(pid)
     (ax,) = fig.axes
     assert ax.name == "3d"
@@ -204,7 +204,7 @@ def test_torques_and_the_inverse_dynamics_reference(pid):
     np.testing.assert_array_equal(_line(ax, r"$\tau_1$").get_ydata(), pid.tau[0])
     np.testing.assert_array_equal(_line(ax, r"$\tau_2$").get_ydata(), pid.tau[1])
     assert ax.get_ylabel() == r"joint torque $\tau$ [N m]"
-    assert ax.get_xlabel() == "time $t$ [s]"   # the seed had these two swapped
+    assert ax.get_xlabel() == "time $t$ [s]"   # the original had these two swapped
 
 
 def test_nominal_torque_is_the_inverse_dynamics_of_the_reference(pid):

@@ -52,7 +52,7 @@ def _edit(tmp_path, old, new):
     ("samples = 1000", "samples = 1", r"simulation\.samples must be at least 2"),
     ("period = 1.0", "period = 0.0", r"trajectory\.period must be positive"),
     ("q = [0.1, 0.0]", "q = [0.1]", r"initial_state\.q must have 2 entries"),
-    ('method = "DOP853"', 'method = "DOP54"', r"unknown solver method 'DOP54'"),
+    ('method = "LSODA"', 'method = "DOP54"', r"unknown solver method 'DOP54'"),
     ("[gains]", "[gain]", r"unknown section \[gain\] \(did you mean 'gains'\?\)"),
     ("tf = 10.0", "", r"missing key simulation\.tf"),
     ("ki = 500.0", "ki = 500.0\nki = 1.0", r"line \d+: not valid TOML"),

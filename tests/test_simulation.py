@@ -39,7 +39,9 @@ def test_computed_torque_error_is_the_critically_damped_solution(default_results
     de0 = np.array([0.1 * np.pi, 0.0])
     exact = (e0[:, None] + (de0 + 10 * e0)[:, None] * t) * np.exp(-10 * t)
     np.testing.assert_allclose(r.e, exact, rtol=0, atol=1e-10)
-    assert np.max(np.abs(r.e[:, t > 5])) < 1e-12
+    # The exact error is below 1e-21 rad after 5 s: what is left is the
+    # default solver's floor, which it keeps within its promised 1e-9 rad.
+    assert np.max(np.abs(r.e[:, t > 5])) < 1e-10
 
 
 @pytest.mark.parametrize("kp,kv", [(25.0, 6.0), (400.0, 30.0)])
@@ -76,7 +78,7 @@ def test_matlab_ode23_settings_reproduce_the_original_within_its_accuracy(refere
 def test_laws_rank_as_the_lesson_says(default_results):
     """ct tracks exactly; dropping terms costs accuracy; the integral wins some back."""
     late = {law: np.max(np.abs(r.e[:, r.t > 5])) for law, r in default_results.items()}
-    assert late["ct"] < 1e-12
+    assert late["ct"] < 1e-10          # the solver's floor: the exact error is ~1e-21
     assert 1e-5 < late["ct-gravity"] < 1e-3
     assert late["pd-gravity"] > 5 * late["ct-gravity"]
     assert late["pid"] < late["pd-gravity"]

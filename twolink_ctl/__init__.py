@@ -21,7 +21,7 @@ from .trajectories import (TRAJECTORIES, Circle, Quintic, Sinusoid, SinusoidTraj
 from .blocks import arm_system, controller_system, integrator_system, trajectory_system
 from .diagram import blocks, closed_loop, scenario_params
 from .dynamics import (ArmParams, coriolis_matrix, coriolis_vector,
-                       elbow_position, forward_dynamics, gravity_torque,
+                       elbow_position, forward_dynamics, friction_torque, gravity_torque,
                        inverse_dynamics, kinetic_energy, mass_matrix,
                        nonlinear_torque, potential_energy, tool_jacobian,
                        tool_position, total_energy)
@@ -29,6 +29,7 @@ from .errors import ParameterError, SimulationError
 from .graph import diagram_dot
 from .scenario import MATLAB_ODE23, Scenario
 from .simulation import SimulationResult, simulate
+from .sweeps import SweepResult, sweep
 
 __version__ = "0.2.0"
 
@@ -38,9 +39,9 @@ __all__ = [
     "SimulationResult", "Sinusoid", "SinusoidTrajectory", "TRAJECTORIES",
     "arm_system", "blocks", "closed_loop", "controller_system", "coriolis_matrix",
     "coriolis_vector", "diagram_dot", "elbow_position", "forward_dynamics",
-    "get_law", "gravity_torque", "integrator_system", "inverse_dynamics",
+    "friction_torque", "get_law", "gravity_torque", "integrator_system", "inverse_dynamics",
     "kinetic_energy", "load_law", "mass_matrix", "nonlinear_torque",
     "potential_energy", "register_law", "register_trajectory", "scenario_params",
-    "simulate", "tool_jacobian", "tool_position", "total_energy",
+    "simulate", "sweep", "SweepResult", "tool_jacobian", "tool_position", "total_energy",
     "trajectory_from_dict", "trajectory_system",
 ]

@@ -4,10 +4,12 @@ Importing the package (and with it python-control, SciPy and NumPy) takes
 about a second.  A Ctrl-C in that second would otherwise end the command
 with a Python traceback; the commands promise one line and exit status 130.
 The package calls :func:`quiet_interrupts` before its imports, and
-:func:`twolink_ctl.cli.run` calls :func:`restore_interrupts` once its own
-handling of Ctrl-C is in place.  Both do nothing unless this process was
-started as one of the package's commands, so importing twolink_ctl from
-Python never changes how Ctrl-C behaves.
+:func:`twolink_ctl.cli.stop.run` calls :func:`restore_interrupts` just
+before its own handling of the stop signals takes over.  Both do nothing
+unless this process was started as one of the package's commands, so
+importing twolink_ctl from Python never changes how Ctrl-C behaves; nor
+when the parent process set SIGINT to be ignored (a background job of a
+non-interactive shell), which a command respects from its first moment.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ def quiet_interrupts():
     global _previous
     name = _command_name()
     if name is None or threading.current_thread() is not threading.main_thread():
+        return
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
         return
     _previous = signal.signal(signal.SIGINT, _interrupted(name))
 

@@ -7,7 +7,12 @@ block              states                  inputs               outputs
 ``trajectory``     none                    none                 ``q_d, dq_d, ddq_d``
 ``controller``     none                    the law's ``reads``  ``tau``
 ``integrator``     ``eps``                 ``e``                ``eps``
+``actuators``      none                    ``tau_cmd``          ``tau``
 =================  ======================  ===================  =====================
+
+With a torque limit the controller's output is ``tau_cmd`` and the
+``actuators`` block (a saturation) makes ``tau`` of it; an integrator with
+anti-windup also reads ``tau_cmd`` and ``tau``.
 
 Every block reads its numbers from python-control's ``params`` (the values
 it was built with are the defaults), so one diagram serves a sweep or a
@@ -18,7 +23,10 @@ linearisation at other values::
 Parameter names: the arm ``m1, m2, a1, a2, g``; the controller ``kp, kv,
 ki`` and the arm it believes in as ``model_m1, ..., model_g`` (without
 those, it believes in ``m1, ..., g``: exact model knowledge); the
-trajectory block ``trajectory`` (a trajectory object).
+trajectory block ``trajectory`` (a trajectory object); the actuators
+``tau_max``; an integrator with back-calculation ``backcalc_gain``.  The
+arm's payload and friction are arm parameters too: ``payload``,
+``viscous``, ``coulomb`` (and ``model_payload``, ...).
 """
 
 from __future__ import annotations
@@ -29,22 +37,32 @@ from functools import lru_cache
 import control as ct
 import numpy as np
 
-from .dynamics import ArmParams, forward_dynamics
-from .laws import Gains, commanded_torque, get_law
+from .compiled import declare_block, once_per_run
+from .dynamics import ArmParams, forward_dynamics_entries
+from .errors import ParameterError
+from .laws import LAWS, Gains, commanded_torque, get_law
 from .signals import JOINTS, indexed
 from .trajectories import Sinusoid
 
 __all__ = ["arm_system", "trajectory_system", "controller_system",
-           "integrator_system", "ARM_PARAMETERS", "MODEL_PREFIX", "arm_params",
+           "integrator_system", "saturation_system", "ARM_PARAMETERS", "MODEL_PREFIX", "arm_params",
            "model_params"]
 
 #: The arm parameters a block reads from ``params`` (fields of ArmParams).
 ARM_PARAMETERS = tuple(f.name for f in dataclasses.fields(ArmParams))
 
+#: Arm parameters the controller does not know unless it is told
+#: (``model_payload``, ...): their values it believes without being told.
+UNKNOWN_TO_THE_CONTROLLER = {"payload": 0.0, "viscous": (0.0, 0.0), "coulomb": (0.0, 0.0)}
+_UNKNOWN = UNKNOWN_TO_THE_CONTROLLER
+
 #: Prefix of the controller's own model of the arm in ``params``.
 MODEL_PREFIX = "model_"
 
 _GAINS = tuple(f.name for f in dataclasses.fields(Gains))
+
+#: The torque functions of the built-in laws, which take (2, N) signals too.
+_ENTRYWISE_TORQUES = frozenset(law.torque for law in LAWS.values())
 
 
 def arm_params(arm):
@@ -71,8 +89,27 @@ def _gains(values):
 
 def _arm_from(params, prefix=""):
     """The ArmParams named `prefix` + field in `params`, each falling back to the field."""
-    return _arm(tuple(params[prefix + name] if prefix + name in params else params[name]
-                      for name in ARM_PARAMETERS))
+    return _arm(tuple(_hashable(params[prefix + name] if prefix + name in params
+                                else params[name]) for name in ARM_PARAMETERS))
+
+
+def _model_from(params):
+    """The arm the controller believes in: ``model_`` + field, else the field.
+
+    What the controller is not told of (:data:`UNKNOWN_TO_THE_CONTROLLER`:
+    a payload, friction) it believes absent, whatever the plant has.
+    """
+    return _arm(tuple(_hashable(
+        params[MODEL_PREFIX + name] if MODEL_PREFIX + name in params
+        else _UNKNOWN.get(name, params.get(name))) for name in ARM_PARAMETERS))
+
+
+def _gains_from(params):
+    return _gains(tuple(params[name] for name in _GAINS))
+
+
+def _hashable(value):
+    return tuple(value) if isinstance(value, (list, np.ndarray)) else value
 
 
 def arm_system(arm=None, name="arm"):
@@ -111,13 +148,16 @@ def arm_system(arm=None, name="arm"):
     arm = ArmParams() if arm is None else arm
 
     def update(t, x, u, params):
-        return np.concatenate((x[2:], forward_dynamics(x[:2], x[2:], u, _arm_from(params))))
-
-    def output(t, x, u, params):
-        return x
+        # On floats: a tenth of the cost of NumPy on 2-vectors.
+        q1, q2, dq1, dq2 = np.asarray(x).tolist()
+        tau1, tau2 = np.asarray(u).tolist()
+        return (dq1, dq2, *forward_dynamics_entries(q1, q2, dq1, dq2, tau1, tau2,
+                                                    once_per_run(params, _arm_from)))
 
     signals = indexed("q") + indexed("dq")
-    return ct.nlsys(update, output, inputs=indexed("tau"), outputs=signals,
+    # No output function: python-control's own way of saying that the
+    # outputs are the states (no direct feed-through).
+    return ct.nlsys(update, None, inputs=indexed("tau"), outputs=signals,
                     states=signals, name=name, params=arm_params(arm))
 
 
@@ -152,12 +192,14 @@ def trajectory_system(trajectory=None, name="trajectory"):
     def output(t, x, u, params):
         return np.concatenate(params["trajectory"].desired(t))
 
-    return ct.nlsys(
+    # desired(t) takes an array of times too: all samples in one call.
+    return declare_block(ct.nlsys(
         None, output, inputs=0, name=name, params={"trajectory": trajectory},
-        outputs=indexed("q_d") + indexed("dq_d") + indexed("ddq_d"))
+        outputs=indexed("q_d") + indexed("dq_d") + indexed("ddq_d")),
+        feedthrough=False, vectorized=True)
 
 
-def controller_system(law, model=None, gains=None, name="controller"):
+def controller_system(law, model=None, gains=None, name="controller", output="tau"):
     """The controller of `law`: a static block, generic over laws.
 
     States
@@ -180,13 +222,17 @@ def controller_system(law, model=None, gains=None, name="controller"):
         A registered name, a number 1-4, ``FILE.py:NAME`` or a :class:`Law`.
     model : ArmParams, optional
         The arm the controller believes it drives.  Given, it becomes the
-        ``params`` ``model_m1 ... model_g``; omitted, the controller reads
-        ``m1 ... g``, the same as the arm block in a diagram (exact
-        knowledge).
+        ``params`` ``model_m1 ... model_g`` (``model_payload``, ...);
+        omitted, the controller reads ``m1 ... g``, the same as the arm
+        block in a diagram (exact knowledge of the arm), and believes in no
+        payload and no friction.
     gains : Gains, optional
         The ``params`` ``kp, kv, ki``; Lewis's 100, 20, 500 by default.
     name : str
         Block name, ``"controller"``.
+    output : str
+        The output signal's name: ``"tau"``, or ``"tau_cmd"`` where a torque
+        limit stands between controller and arm.
 
     Examples
     --------
@@ -200,19 +246,21 @@ def controller_system(law, model=None, gains=None, name="controller"):
     reads = law.reads
     slices = [slice(JOINTS * i, JOINTS * (i + 1)) for i in range(len(reads))]
 
-    def output(t, x, u, params):
-        model = _arm_from(params, MODEL_PREFIX)
-        gains = _gains(tuple(params[name_] for name_ in _GAINS))
+    def torque(t, x, u, params):
+        model = once_per_run(params, _model_from)
+        gains = once_per_run(params, _gains_from)
         signals = {signal: u[where] for signal, where in zip(reads, slices)}
         return commanded_torque(law, model, gains, signals)
 
     inputs = [label for signal in reads for label in indexed(signal)]
-    return ct.nlsys(None, output, inputs=inputs, outputs=indexed("tau"),
-                    name=name, params=params)
+    # The built-in laws are written on entries: all samples in one call.
+    return declare_block(ct.nlsys(None, torque, inputs=inputs, outputs=indexed(output),
+                                  name=name, params=params),
+                         feedthrough=True, vectorized=law.torque in _ENTRYWISE_TORQUES)
 
 
-def integrator_system(name="integrator"):
-    """A two-channel integrator, ``d eps/dt = e``, as a linear state-space block.
+def integrator_system(name="integrator", anti_windup=None, backcalc_gain=None):
+    """The integral of the tracking error, ``d eps/dt = e``, with optional anti-windup.
 
     States
     ------
@@ -221,6 +269,8 @@ def integrator_system(name="integrator"):
     Inputs
     ------
     e[0], e[1] : tracking error [rad]
+    tau_cmd[0], tau_cmd[1], tau[0], tau[1] : commanded and applied torque
+        [N m], with anti-windup only
 
     Outputs
     -------
@@ -228,9 +278,85 @@ def integrator_system(name="integrator"):
 
     Parameters
     ----------
-    none.  It starts from ``eps = 0``; only diagrams of laws with integral
-    action contain it.
+    anti_windup : {None, "clamp", "backcalc"}
+        ``None``: a plain linear integrator (a ``control.ss`` block).
+        ``"clamp"`` (conditional integration): a joint's integral stops
+        while its torque is saturated and its error would drive it further
+        into the limit; the stop fades in as the command passes the limit
+        by 0 to :data:`CLAMP_BAND` of it (1 %), which keeps the equations
+        continuous.  ``"backcalc"`` (back-calculation): ``d eps/dt = e
+        + Kb (tau - tau_cmd)``, which bleeds the integral off while the
+        torque is limited, with ``params["backcalc_gain"]`` = ``Kb``
+        [rad/(N m)].
+    backcalc_gain : float, optional
+        The default of ``params["backcalc_gain"]``.
+
+    It starts from ``eps = 0``; only diagrams of laws with integral action
+    contain it.
     """
     zeros, eye = np.zeros((JOINTS, JOINTS)), np.eye(JOINTS)
-    return ct.ss(zeros, eye, eye, zeros, inputs=indexed("e"),
-                 outputs=indexed("eps"), states=indexed("eps"), name=name)
+    if anti_windup is None:
+        return ct.ss(zeros, eye, eye, zeros, inputs=indexed("e"),
+                     outputs=indexed("eps"), states=indexed("eps"), name=name)
+    inputs = indexed("e") + indexed("tau_cmd") + indexed("tau")
+    if anti_windup == "clamp":
+        def update(t, x, u, params):
+            e, excess = u[0:2], u[2:4] - u[4:6]
+            # Integrating on while the command is cut would wind the
+            # integral up: stop where the error pushes further out.  The
+            # stop fades in over CLAMP_BAND of the limit, so the right-hand
+            # side stays continuous and the solver does not chatter on the
+            # edge (at e = 0 both branches give 0).
+            band = CLAMP_BAND * np.asarray(params["tau_max"], dtype=float)
+            hold = np.minimum(np.abs(excess) / band, 1.0)
+            return np.where(e * excess > 0.0, e * (1.0 - hold), e)
+    elif anti_windup == "backcalc":
+        def update(t, x, u, params):
+            return u[0:2] + params["backcalc_gain"] * (u[4:6] - u[2:4])
+    else:
+        raise ParameterError(f"unknown anti-windup mode {anti_windup!r}",
+                             field="anti_windup", value=anti_windup,
+                             allowed="clamp, backcalc")
+    # No output function: the outputs are the states (no direct feed-through).
+    return ct.nlsys(update, None, inputs=inputs,
+                    outputs=indexed("eps"), states=indexed("eps"), name=name,
+                    params={"backcalc_gain": 0.1 if backcalc_gain is None else backcalc_gain})
+
+
+#: Fraction of the torque limit over which the clamp's stop fades in.
+CLAMP_BAND = 0.01
+
+
+@lru_cache(maxsize=64)
+def _limits(tau_max):
+    return [ct.saturation_nonlinearity(ub=limit) for limit in tau_max]
+
+
+def saturation_system(tau_max, name="actuators"):
+    """The motors' torque limit: ``tau = clip(tau_cmd, -tau_max, tau_max)``.
+
+    States
+    ------
+    none
+
+    Inputs
+    ------
+    tau_cmd[0], tau_cmd[1] : the torque the controller commands [N m]
+
+    Outputs
+    -------
+    tau[0], tau[1] : the torque the arm receives [N m]
+
+    Parameters
+    ----------
+    tau_max : tuple of 2 floats
+        Each joint's limit [N m], > 0: the default of ``params["tau_max"]``.
+        Each joint is one :func:`control.saturation_nonlinearity`.
+    """
+    def output(t, x, u, params):
+        return np.array([limit(value) for limit, value
+                         in zip(_limits(_hashable(params["tau_max"])), u)], dtype=float)
+
+    return declare_block(
+        ct.nlsys(None, output, inputs=indexed("tau_cmd"), outputs=indexed("tau"),
+                 name=name, params={"tau_max": tuple(tau_max)}), feedthrough=True)

@@ -16,6 +16,9 @@ share a name are connected, as in a Simulink diagram.  For law ``pid``::
           +---------|----------------------------+     +----------------------+
                     +-----------------------------------------------------------+
 
+With a torque limit (``scenario.tau_max``) an ``actuators`` saturation
+block stands between the controller's ``tau_cmd`` and the arm's ``tau``.
+
 The controller reads the signals its law names (``law.reads``); the
 ``ddq_d`` wire ends at the controller only for laws that feed it forward
 (``ct``, ``ct-gravity``), and the ``integrator`` block is there only for
@@ -37,16 +40,17 @@ import control as ct
 from .errors import ParameterError
 
 from .blocks import (arm_params, arm_system, controller_system, integrator_system,
-                     model_params, trajectory_system)
-from .laws import get_law
+                     model_params, saturation_system, trajectory_system)
+from .laws import LAWS, get_law
 from .scenario import Scenario
 from .signals import JOINTS, indexed
 
 __all__ = ["closed_loop", "blocks", "scenario_params", "CLOSED_LOOP_OUTPUTS"]
 
 #: Outputs of the closed loop, in order; ``q_d``, ``dq_d`` only when the
-#: trajectory block is in the diagram, ``eps`` only with integral action.
-CLOSED_LOOP_OUTPUTS = ("q", "dq", "q_d", "dq_d", "e", "de", "tau", "eps")
+#: trajectory block is in the diagram, ``tau_cmd`` only with a torque limit
+#: (``tau`` is then what the arm receives), ``eps`` only with integral action.
+CLOSED_LOOP_OUTPUTS = ("q", "dq", "q_d", "dq_d", "e", "de", "tau", "tau_cmd", "eps")
 
 
 def blocks(law, scenario=None, reference="trajectory"):
@@ -77,12 +81,21 @@ def blocks(law, scenario=None, reference="trajectory"):
         ct.summing_junction(["dq_d", "-dq"], "de", dimension=JOINTS,
                             name="rate_error"),
     ]
+    limited = scenario.tau_max is not None
+    if scenario.anti_windup is not None and not law.integral_action:
+        raise ParameterError(
+            f"anti-windup {scenario.anti_windup!r} needs a law with integral action; "
+            f"{law.name} has none", field="anti_windup", value=scenario.anti_windup,
+            allowed="laws " + ", ".join(name for name, other in LAWS.items()
+                                        if other.integral_action))
     if law.integral_action:
-        parts.append(integrator_system())
-    parts += [
-        controller_system(law, scenario.model, scenario.gains),
-        arm_system(scenario.arm),
-    ]
+        parts.append(integrator_system(anti_windup=scenario.anti_windup,
+                                       backcalc_gain=scenario.backcalc_gain))
+    parts.append(controller_system(law, scenario.model, scenario.gains,
+                                   output="tau_cmd" if limited else "tau"))
+    if limited:
+        parts.append(saturation_system(scenario.tau_max))
+    parts.append(arm_system(scenario.arm))
     return parts
 
 
@@ -101,6 +114,10 @@ def scenario_params(scenario=None):
     params |= arm_params(scenario.arm)
     if scenario.model is not None:
         params |= model_params(scenario.model)
+    if scenario.tau_max is not None:
+        params["tau_max"] = scenario.tau_max
+    if scenario.anti_windup == "backcalc":
+        params["backcalc_gain"] = scenario.backcalc_gain
     return params
 
 
@@ -150,7 +167,8 @@ def closed_loop(law, scenario=None, reference="trajectory"):
     scenario = _scenario(scenario)
     parts = blocks(law, scenario, reference)
     absent = ({"q_d", "dq_d"} if reference == "input" else set()) | \
-        (set() if law.integral_action else {"eps"})
+        (set() if law.integral_action else {"eps"}) | \
+        (set() if scenario.tau_max is not None else {"tau_cmd"})
     outputs = [name for name in CLOSED_LOOP_OUTPUTS if name not in absent]
     outlist = [name for base in outputs for name in indexed(base)]
     inplist = []

@@ -21,15 +21,19 @@ sample, the python-control convention).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .validation import bounded_number
+from .errors import ParameterError
+from .validation import bounded_number, finite_vector
 
 __all__ = [
     "ArmParams", "ARM_FIELDS", "ARM_RANGES", "mass_matrix", "coriolis_matrix", "coriolis_vector",
-    "gravity_torque", "nonlinear_torque", "forward_dynamics",
+    "mass_matrix_entries", "coriolis_vector_entries", "gravity_torque_entries",
+    "forward_dynamics_entries", "inverse_dynamics_entries",
+    "gravity_torque", "friction_torque", "nonlinear_torque", "forward_dynamics",
     "inverse_dynamics", "tool_position", "elbow_position", "tool_jacobian", "kinetic_energy",
     "potential_energy", "total_energy",
 ]
@@ -37,7 +41,16 @@ __all__ = [
 
 #: Plausible range of each arm parameter: (low, high) in kg, m or m/s^2.
 ARM_RANGES = {"m1": (1e-3, 1e3), "m2": (1e-3, 1e3), "a1": (1e-3, 1e2),
-              "a2": (1e-3, 1e2), "g": (1e-3, 1e3)}
+              "a2": (1e-3, 1e2), "g": (1e-3, 1e3), "payload": (0.0, 1e3)}
+
+#: Plausible range of each joint's friction coefficient: viscous [N m s/rad]
+#: and Coulomb [N m].
+FRICTION_RANGE = (0.0, 1e3)
+
+#: Width of the smoothed Coulomb friction [rad/s]: ``Fc tanh(dq / width)``
+#: reaches 96 % of ``Fc`` at twice the width, and keeps the right-hand side
+#: smooth, so the solver takes ordinary steps through a velocity reversal.
+COULOMB_WIDTH = 0.01
 
 
 @dataclass(frozen=True)
@@ -55,6 +68,22 @@ class ArmParams:
         Link lengths [m], 1e-3 to 1e2.
     g : float
         Gravitational acceleration [m/s^2], 1e-3 to 1e3.
+    payload : float
+        A point mass [kg] held at the tool, 0 to 1e3; it adds to ``m2`` in
+        every equation (:attr:`tip_mass`).
+    viscous : tuple of 2 floats
+        Viscous friction ``Fv`` of each joint [N m s/rad], 0 to 1e3.
+    coulomb : tuple of 2 floats
+        Coulomb friction ``Fc`` of each joint [N m], 0 to 1e3, smoothed as
+        ``Fc tanh(dq / COULOMB_WIDTH)`` (:func:`friction_torque`).
+
+    Attributes
+    ----------
+    tip_mass : float
+        The mass at the end of link 2 [kg]: ``m2`` plus the payload, as
+        every equation uses it.
+    has_friction : bool
+        Whether any joint has friction.
 
     The ranges (:data:`ARM_RANGES`) hold every arm a study would build and
     keep the equations far from overflow and from stiffness no solver can
@@ -71,28 +100,163 @@ class ArmParams:
     a1: float = 1.0
     a2: float = 1.0
     g: float = 9.8
+    payload: float = 0.0
+    viscous: tuple = (0.0, 0.0)
+    coulomb: tuple = (0.0, 0.0)
 
     def __post_init__(self):
-        for name, value in asdict(self).items():
-            object.__setattr__(self, name, bounded_number(name, value, *ARM_RANGES[name]))
+        for name, (low, high) in ARM_RANGES.items():
+            object.__setattr__(self, name, bounded_number(name, getattr(self, name), low, high))
+        for name in ("viscous", "coulomb"):
+            pair = finite_vector(name, getattr(self, name), 2)
+            object.__setattr__(self, name, tuple(
+                bounded_number(f"{name}[{i}]", v, *FRICTION_RANGE) for i, v in enumerate(pair)))
+        # Read by the equations on every call: computed once, here.  They are
+        # no fields, so equality, asdict and model files know only the above.
+        object.__setattr__(self, "tip_mass", self.m2 + self.payload)
+        object.__setattr__(self, "has_friction", any(self.viscous) or any(self.coulomb))
+
 
     def to_dict(self):
-        """Return the parameters as a plain ``dict`` of floats."""
-        return asdict(self)
+        """The parameters as a plain ``dict``, the model-file ``[arm]`` table.
+
+        Payload and friction appear only where they are not zero, so that
+        Example 3.4-1's arm is written as the original gives it.
+        """
+        data = asdict(self)
+        for name, value in {"payload": 0.0, "viscous": (0.0, 0.0),
+                            "coulomb": (0.0, 0.0)}.items():
+            if data[name] == value:
+                del data[name]
+            elif isinstance(value, tuple):
+                data[name] = list(data[name])
+        return data
 
 
 #: The names of the arm's parameters, in order.
-ARM_FIELDS = tuple(ARM_RANGES)
+ARM_FIELDS = tuple(ARM_RANGES) + ("viscous", "coulomb")
 
+
+# -- The equations, each written once, on entries ----------------------------
+#
+# The functions named *_entries take and return the entries of the vectors
+# and matrices: floats, or arrays with one element per sample.  The same
+# arithmetic serves both; only the trigonometric functions differ (math for
+# a float, which costs a tenth of NumPy's call on a number, numpy for an
+# array).  The blocks call them on floats, one configuration at a time; the
+# functions on 2-vectors below call them on rows.
+
+def _trig(angle):
+    """The module whose ``sin`` and ``cos`` suit `angle`: math for a float, else numpy."""
+    return math if isinstance(angle, float) else np
+
+
+def mass_matrix_entries(q2, arm):
+    """``(M11, M12, M22)`` [kg m^2] of ``M(q)``, which depends on ``q[1]`` only.
+
+    Examples
+    --------
+    >>> mass_matrix_entries(0.0, ArmParams())
+    (5.0, 2.0, 1.0)
+    """
+    c2 = _trig(q2).cos(q2)
+    m22 = arm.tip_mass * arm.a2**2
+    m12 = m22 + arm.tip_mass * arm.a1 * arm.a2 * c2
+    m11 = (arm.m1 + arm.tip_mass) * arm.a1**2 + m22 + 2 * arm.tip_mass * arm.a1 * arm.a2 * c2
+    return m11, m12, m22
+
+
+def coriolis_vector_entries(q2, dq1, dq2, arm):
+    """``(V1, V2)`` [N m], the Coriolis/centripetal torque on entries."""
+    h = arm.tip_mass * arm.a1 * arm.a2 * _trig(q2).sin(q2)
+    return -h * (2 * dq1 * dq2 + dq2**2), h * dq1**2
+
+
+def gravity_torque_entries(q1, q2, arm):
+    """``(G1, G2)`` [N m], the gravity torque on entries."""
+    trig = _trig(q1)
+    g2 = arm.tip_mass * arm.g * arm.a2 * trig.cos(q1 + q2)
+    return (arm.m1 + arm.tip_mass) * arm.g * arm.a1 * trig.cos(q1) + g2, g2
+
+
+def friction_torque_entries(dq1, dq2, arm):
+    """``(F1, F2)`` [N m]: joint friction ``Fv dq + Fc tanh(dq / COULOMB_WIDTH)``."""
+    tanh = _trig(dq1).tanh
+    (fv1, fv2), (fc1, fc2) = arm.viscous, arm.coulomb
+    return (fv1 * dq1 + fc1 * tanh(dq1 / COULOMB_WIDTH),
+            fv2 * dq2 + fc2 * tanh(dq2 / COULOMB_WIDTH))
+
+
+def forward_dynamics_entries(q1, q2, dq1, dq2, tau1, tau2, arm):
+    """``(ddq1, ddq2)`` [rad/s^2] = ``M(q)^-1 (tau - V - G)`` on entries.
+
+    The arm block's right-hand side.
+
+    Examples
+    --------
+    At rest, a torque equal to gravity's holds the arm still:
+
+    >>> arm = ArmParams()
+    >>> g1, g2 = gravity_torque_entries(0.1, 0.2, arm)
+    >>> forward_dynamics_entries(0.1, 0.2, 0.0, 0.0, g1, g2, arm)
+    (0.0, 0.0)
+    """
+    m11, m12, m22 = mass_matrix_entries(q2, arm)
+    v1, v2 = coriolis_vector_entries(q2, dq1, dq2, arm)
+    g1, g2 = gravity_torque_entries(q1, q2, arm)
+    r1, r2 = tau1 - (v1 + g1), tau2 - (v2 + g2)
+    if arm.has_friction:
+        f1, f2 = friction_torque_entries(dq1, dq2, arm)
+        r1, r2 = r1 - f1, r2 - f2
+    # Explicit 2x2 solve: M is symmetric positive definite, det > 0 always.
+    det = m11 * m22 - m12 * m12
+    return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
+def inverse_dynamics_entries(q1, q2, dq1, dq2, ddq1, ddq2, arm):
+    """``(tau1, tau2)`` [N m] = ``M(q) ddq + V(q, dq) + G(q)`` on entries.
+
+    With ``dq = 0`` the Coriolis term vanishes exactly: ``M(q) a + G(q)``,
+    the torque of the computed-torque family without Coriolis cancelling.
+    """
+    m11, m12, m22 = mass_matrix_entries(q2, arm)
+    v1, v2 = coriolis_vector_entries(q2, dq1, dq2, arm)
+    g1, g2 = gravity_torque_entries(q1, q2, arm)
+    tau1 = m11 * ddq1 + m12 * ddq2 + (v1 + g1)
+    tau2 = m12 * ddq1 + m22 * ddq2 + (v2 + g2)
+    if arm.has_friction:
+        f1, f2 = friction_torque_entries(dq1, dq2, arm)
+        tau1, tau2 = tau1 + f1, tau2 + f2
+    return tau1, tau2
+
+
+# -- The same equations on 2-vectors ------------------------------------------
+
+def joint_vectors(*named):
+    """``(name, value)`` pairs as float arrays of shape ``(2,)`` or ``(2, N)``.
+
+    Raises :class:`~twolink_ctl.ParameterError` naming the argument for any
+    other shape (a 3-vector, a scalar), which NumPy would otherwise accept
+    or answer with a bare IndexError.  All must have the same shape.
+    """
+    arrays = []
+    for name, value in named:
+        array = np.asarray(value, dtype=float)
+        if array.ndim not in (1, 2) or array.shape[0] != 2:
+            raise ParameterError(
+                f"{name} must have shape (2,) or (2, N): one row per joint, got shape "
+                f"{array.shape}", field=name, allowed="shape (2,) or (2, N)")
+        arrays.append(array)
+    if len({a.shape for a in arrays}) > 1:
+        shapes = ", ".join(f"{name} {a.shape}" for (name, _), a in zip(named, arrays))
+        raise ParameterError(f"the joint vectors' shapes differ: {shapes}", field=named[0][0])
+    return arrays if len(arrays) > 1 else arrays[0]
 
 def mass_matrix(q, arm):
     """Inertia matrix ``M(q)`` [kg m^2], shape ``(2, 2)`` (or ``(2, 2, N)``)."""
-    q = np.asarray(q, dtype=float)
-    c2 = np.cos(q[1])
-    m22 = arm.m2 * arm.a2**2
-    m12 = m22 + arm.m2 * arm.a1 * arm.a2 * c2
-    m11 = (arm.m1 + arm.m2) * arm.a1**2 + m22 + 2 * arm.m2 * arm.a1 * arm.a2 * c2
-    m22 = np.broadcast_to(m22, np.shape(c2))
+    q = joint_vectors(("q", q))
+    m11, m12, m22 = mass_matrix_entries(q[1], arm)
+    m22 = np.broadcast_to(m22, np.shape(m11))
     return np.array([[m11, m12], [m12, m22]])
 
 
@@ -102,9 +266,8 @@ def coriolis_matrix(q, dq, arm):
     This is the Christoffel-symbol factorisation, for which
     ``dM/dt - 2 C`` is skew-symmetric.
     """
-    q = np.asarray(q, dtype=float)
-    dq = np.asarray(dq, dtype=float)
-    h = arm.m2 * arm.a1 * arm.a2 * np.sin(q[1])
+    q, dq = joint_vectors(("q", q), ("dq", dq))
+    h = arm.tip_mass * arm.a1 * arm.a2 * np.sin(q[1])
     zero = np.zeros_like(h * dq[0])
     return np.array([[-h * dq[1], -h * (dq[0] + dq[1])],
                      [h * dq[0], zero]])
@@ -112,48 +275,53 @@ def coriolis_matrix(q, dq, arm):
 
 def coriolis_vector(q, dq, arm):
     """Coriolis/centripetal torque ``V(q, dq)`` [N m], shape ``(2,)`` or ``(2, N)``."""
-    q = np.asarray(q, dtype=float)
-    dq = np.asarray(dq, dtype=float)
-    h = arm.m2 * arm.a1 * arm.a2 * np.sin(q[1])
-    return np.array([-h * (2 * dq[0] * dq[1] + dq[1]**2), h * dq[0]**2])
+    q, dq = joint_vectors(("q", q), ("dq", dq))
+    return np.array(coriolis_vector_entries(q[1], dq[0], dq[1], arm))
 
 
 def gravity_torque(q, arm):
     """Gravity torque ``G(q) = dU/dq`` [N m], shape ``(2,)`` or ``(2, N)``."""
-    q = np.asarray(q, dtype=float)
-    c1 = np.cos(q[0])
-    c12 = np.cos(q[0] + q[1])
-    g2 = arm.m2 * arm.g * arm.a2 * c12
-    return np.array([(arm.m1 + arm.m2) * arm.g * arm.a1 * c1 + g2, g2])
+    q = joint_vectors(("q", q))
+    return np.array(gravity_torque_entries(q[0], q[1], arm))
+
+
+def friction_torque(dq, arm):
+    """Joint friction ``F(dq) = Fv dq + Fc tanh(dq / COULOMB_WIDTH)`` [N m].
+
+    Shape ``(2,)`` or ``(2, N)``.  The plant is ``M ddq + V + G + F = tau``.
+    A controller believes in no friction unless it is told (``[model]``
+    ``viscous``, ``coulomb``); law ``ct``, the inverse dynamics of the arm it
+    believes in, then cancels it; the other built-in laws do not, and a law
+    of one's own may add ``friction_torque(dq, model)``.
+    """
+    dq = joint_vectors(("dq", dq))
+    return np.array(friction_torque_entries(dq[0], dq[1], arm))
 
 
 def nonlinear_torque(q, dq, arm):
-    """``N(q, dq) = V(q, dq) + G(q)`` [N m], the seed's ``N1``, ``N2``."""
+    """``N(q, dq) = V(q, dq) + G(q)`` [N m], the original's ``N1``, ``N2``."""
     return coriolis_vector(q, dq, arm) + gravity_torque(q, arm)
 
 
 def forward_dynamics(q, dq, tau, arm):
-    """Joint accelerations ``ddq = M(q)^-1 (tau - V - G)`` [rad/s^2].
+    """Joint accelerations ``ddq = M(q)^-1 (tau - V - G - F)`` [rad/s^2].
 
-    Single configuration only (``q``, ``dq``, ``tau`` of shape ``(2,)``);
-    this is the arm block's right-hand side.
+    ``q``, ``dq``, ``tau`` of shape ``(2,)`` (or ``(2, N)``, one column per
+    sample).
     """
-    (m11, m12), (_, m22) = mass_matrix(q, arm)
-    r1, r2 = np.asarray(tau, dtype=float) - nonlinear_torque(q, dq, arm)
-    # Explicit 2x2 solve: M is symmetric positive definite, det > 0 always.
-    det = m11 * m22 - m12 * m12
-    return np.array([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det])
+    q, dq, tau = joint_vectors(("q", q), ("dq", dq), ("tau", tau))
+    return np.array(forward_dynamics_entries(q[0], q[1], dq[0], dq[1], tau[0], tau[1], arm))
 
 
 def inverse_dynamics(q, dq, ddq, arm):
-    """Joint torques ``tau = M(q) ddq + V(q, dq) + G(q)`` [N m]."""
-    return mass_matrix(q, arm) @ np.asarray(ddq, dtype=float) \
-        + nonlinear_torque(q, dq, arm)
+    """Joint torques ``tau = M(q) ddq + V(q, dq) + G(q) + F(dq)`` [N m]."""
+    q, dq, ddq = joint_vectors(("q", q), ("dq", dq), ("ddq", ddq))
+    return np.array(inverse_dynamics_entries(q[0], q[1], dq[0], dq[1], ddq[0], ddq[1], arm))
 
 
 def tool_position(q, arm):
     """Tool (end-effector) position ``(x, y)`` [m], shape ``(2,)`` or ``(2, N)``."""
-    q = np.asarray(q, dtype=float)
+    q = joint_vectors(("q", q))
     q12 = q[0] + q[1]
     return np.array([arm.a1 * np.cos(q[0]) + arm.a2 * np.cos(q12),
                      arm.a1 * np.sin(q[0]) + arm.a2 * np.sin(q12)])
@@ -161,13 +329,13 @@ def tool_position(q, arm):
 
 def elbow_position(q, arm):
     """Position ``(x, y)`` [m] of the elbow (end of link 1)."""
-    q = np.asarray(q, dtype=float)
+    q = joint_vectors(("q", q))
     return np.array([arm.a1 * np.cos(q[0]), arm.a1 * np.sin(q[0])])
 
 
 def tool_jacobian(q, arm):
     """Jacobian ``d(x, y)/dq`` [m/rad] of :func:`tool_position`, shape ``(2, 2)``."""
-    q = np.asarray(q, dtype=float)
+    q = joint_vectors(("q", q))
     q12 = q[0] + q[1]
     s1, c1 = arm.a1 * np.sin(q[0]), arm.a1 * np.cos(q[0])
     s12, c12 = arm.a2 * np.sin(q12), arm.a2 * np.cos(q12)
@@ -186,7 +354,7 @@ def potential_energy(q, arm):
     q = np.asarray(q, dtype=float)
     y1 = arm.a1 * np.sin(q[0])
     y2 = y1 + arm.a2 * np.sin(q[0] + q[1])
-    return arm.g * (arm.m1 * y1 + arm.m2 * y2)
+    return arm.g * (arm.m1 * y1 + arm.tip_mass * y2)
 
 
 def total_energy(q, dq, arm):

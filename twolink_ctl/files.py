@@ -1,33 +1,130 @@
-"""Writing result files so that a failure never leaves half a file."""
+"""Writing result files so that a failure never leaves half a file.
+
+A file is written under a temporary name beside its final one,
+``.NAME.TOKEN.part``, and renamed into place only once it is complete
+(:func:`atomic_path`, :func:`atomic_writer`).  ``TOKEN`` names the run that
+writes it: a command sets one token for its whole run (:func:`run_token`,
+inherited by its worker processes), so that when the run is stopped it can
+remove exactly its own temporary files (:func:`remove_temporaries`) and
+never those of another run writing into the same folder.  Outside a
+command, each file gets a token of its own.
+
+>>> import tempfile, pathlib
+>>> folder = pathlib.Path(tempfile.mkdtemp())
+>>> with run_token("1234-cafe0001"):
+...     with atomic_writer(folder / "a.txt") as stream:
+...         _ = stream.write("complete")
+...         temporaries(folder, "1234-cafe0001")[0].name
+'.a.txt.1234-cafe0001.part'
+>>> (folder / "a.txt").read_text(), temporaries(folder, "1234-cafe0001")
+('complete', [])
+"""
 
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
-import tempfile
+import re
+import secrets
 from pathlib import Path
 
-__all__ = ["atomic_writer", "atomic_path"]
+__all__ = ["atomic_writer", "atomic_path", "new_run_token", "run_token",
+           "set_run_token", "current_run_token", "temporaries", "remove_temporaries"]
+
+_token = None
+
+
+def new_run_token():
+    """A token no other run will use: ``"PID-RANDOM"`` (8 hex digits)."""
+    return f"{os.getpid()}-{secrets.token_hex(4)}"
+
+
+def current_run_token():
+    """The token :func:`run_token` set, or None outside a run."""
+    return _token
+
+
+def set_run_token(token):
+    """Name this process's temporary files by `token` (None: one per file).
+
+    Letters, digits and ``-`` only.  Returns the previous token.
+    """
+    global _token
+    if token is not None and not re.fullmatch(r"[A-Za-z0-9-]+", str(token)):
+        raise ValueError(f"a run token is letters, digits and '-', got {token!r}")
+    previous, _token = _token, token
+    return previous
+
+
+@contextlib.contextmanager
+def run_token(token):
+    """Name every temporary file written inside the block by `token`.
+
+    The token is a process-wide setting: worker processes forked inside
+    the block inherit it; others are given it with :func:`set_run_token`.
+    """
+    previous = set_run_token(token)
+    try:
+        yield token
+    finally:
+        set_run_token(previous)
+
+
+def _pattern(token):
+    return re.compile(rf"\..+\.{re.escape(token)}(-\d+)?\.part")
+
+
+def temporaries(folder, token):
+    """The temporary files of the run `token` in `folder` (sorted paths)."""
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return []
+    match = _pattern(token).fullmatch
+    return sorted(Path(folder) / name for name in names if match(name))
+
+
+def remove_temporaries(folder, token):
+    """Remove the temporary files of the run `token` from `folder`.
+
+    Returns the paths removed.  Files of other runs are left alone.
+    """
+    removed = []
+    for path in temporaries(folder, token):
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+            removed.append(path)
+    return removed
+
+
+def _create_temporary(path, token):
+    """Create ``.NAME.TOKEN.part`` beside `path`, exclusively; return its path."""
+    for attempt in itertools.count():
+        suffix = token if attempt == 0 else f"{token}-{attempt}"
+        tmp = path.parent / f".{path.name}.{suffix}.part"
+        try:
+            # os.open applies the umask, so the result gets the permissions
+            # any other new file would.
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:
+            continue
+        return tmp
 
 
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside `path`; rename it to `path` on success.
 
-    On any exception the temporary file is removed and `path` is untouched
-    (an older file of that name survives).
+    The temporary file is ``.NAME.TOKEN.part`` with the run's token (see
+    :func:`run_token`).  On any exception, Ctrl-C included, the temporary
+    file is removed and `path` is untouched (an older file of that name
+    survives).
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part",
-                               dir=path.parent)
-    os.close(fd)
-    # mkstemp makes the file private (0600); a result file should get the
-    # permissions any other new file would.
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
+    tmp = _create_temporary(path, _token or new_run_token())
     try:
-        yield Path(tmp)
+        yield tmp
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -53,7 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .dynamics import coriolis_vector, gravity_torque, mass_matrix
+from .dynamics import gravity_torque_entries, inverse_dynamics_entries
 from .errors import ParameterError
 from .validation import nonnegative_number, positive_number, suggest
 
@@ -172,37 +172,52 @@ class Law:
 
 # -- the built-in laws --------------------------------------------------------
 
+# Written on the entries of the signals (dynamics.py's *_entries): floats
+# one configuration at a time, which is the controller block's hot path,
+# or rows of arrays with one column per sample.
+
+def _pair(signal):
+    """A signal's two entries: floats for one sample (a tenth of the cost of
+    NumPy scalars), the rows themselves for many."""
+    return signal.tolist() if getattr(signal, "ndim", None) == 1 else signal
+
+
 def _outer_loop(signals, gains):
     """``Kv de + Kp e``: the PD part every built-in law shares [rad/s^2]."""
-    return gains.kv * signals["de"] + gains.kp * signals["e"]
+    (e1, e2), (de1, de2) = _pair(signals["e"]), _pair(signals["de"])
+    return gains.kv * de1 + gains.kp * e1, gains.kv * de2 + gains.kp * e2
+
+
+def _through_inertia(signals, model, a, coriolis=False):
+    """``M(q) a + G(q)``, plus ``V(q, dq)`` if `coriolis` [N m]."""
+    q1, q2 = _pair(signals["q"])
+    dq1, dq2 = _pair(signals["dq"]) if coriolis else (0.0, 0.0)  # V(q, 0) = 0 exactly
+    return np.array(inverse_dynamics_entries(q1, q2, dq1, dq2, a[0], a[1], model))
 
 
 def _computed_torque(signals, model, gains):
-    q = signals["q"]
-    a = signals["ddq_d"] + _outer_loop(signals, gains)
-    return (mass_matrix(q, model) @ a + coriolis_vector(q, signals["dq"], model)
-            + gravity_torque(q, model))
+    (f1, f2), (a1, a2) = _pair(signals["ddq_d"]), _outer_loop(signals, gains)
+    return _through_inertia(signals, model, (f1 + a1, f2 + a2), coriolis=True)
 
 
 def _computed_torque_gravity(signals, model, gains):
-    q = signals["q"]
-    a = signals["ddq_d"] + _outer_loop(signals, gains)
-    return mass_matrix(q, model) @ a + gravity_torque(q, model)
+    (f1, f2), (a1, a2) = _pair(signals["ddq_d"]), _outer_loop(signals, gains)
+    return _through_inertia(signals, model, (f1 + a1, f2 + a2))
 
 
 def _pd_gravity_through_inertia(signals, model, gains):
-    q = signals["q"]
-    return mass_matrix(q, model) @ _outer_loop(signals, gains) + gravity_torque(q, model)
+    return _through_inertia(signals, model, _outer_loop(signals, gains))
 
 
 def _pid_gravity(signals, model, gains):
-    q = signals["q"]
-    a = _outer_loop(signals, gains) + gains.ki * signals["eps"]
-    return mass_matrix(q, model) @ a + gravity_torque(q, model)
+    (a1, a2), (i1, i2) = _outer_loop(signals, gains), _pair(signals["eps"])
+    return _through_inertia(signals, model, (a1 + gains.ki * i1, a2 + gains.ki * i2))
 
 
 def _pd_gravity(signals, model, gains):
-    return _outer_loop(signals, gains) + gravity_torque(signals["q"], model)
+    (a1, a2), (q1, q2) = _outer_loop(signals, gains), _pair(signals["q"])
+    g1, g2 = gravity_torque_entries(q1, q2, model)
+    return np.array((a1 + g1, a2 + g2))
 
 
 LAWS = {law.name: law for law in (
@@ -334,7 +349,9 @@ def commanded_torque(law, model, gains, signals):
     the wrong thing is named in one line.
     """
     tau = np.asarray(law.torque(signals, model, gains), dtype=float)
-    if tau.shape != (2,):
+    # One sample, shape (2,); or, for a law written on entries, many: (2, N).
+    samples = np.shape(next(iter(signals.values()), ()))[1:]
+    if tau.shape != (2,) + samples:
         raise ParameterError(f"law {law.name}: torque() must return 2 numbers, "
                              f"got shape {tau.shape}", field="law.torque")
     return tau

@@ -39,7 +39,7 @@ MAX_NESTING = 32
 #: Most digits in one number: doubles carry 17 significant ones.
 MAX_DIGITS = 100
 
-ARM_KEYS = ("m1", "m2", "a1", "a2", "g")
+ARM_KEYS = ("m1", "m2", "a1", "a2", "g", "payload", "viscous", "coulomb")
 
 #: Sections and their keys; ``trajectory`` keys depend on its ``kind``.
 SCHEMA = {
@@ -49,13 +49,15 @@ SCHEMA = {
     "gains": ("kp", "kv", "ki"),
     "initial_state": ("q", "dq"),
     "simulation": ("tf", "samples", "method", "rtol", "atol", "max_steps"),
+    "actuators": ("tau_max", "anti_windup", "backcalc_gain"),
 }
 
 #: Sections that may be left out, and keys that may be left out of a section
 #: (a partial ``[arm]`` or ``[model]`` overrides only what it names).
-OPTIONAL_SECTIONS = {"model"}
+OPTIONAL_SECTIONS = {"model", "actuators"}
 OPTIONAL_KEYS = {"arm": set(ARM_KEYS), "model": set(ARM_KEYS),
-                 "trajectory": {"kind"}, "simulation": {"max_steps"}}
+                 "trajectory": {"kind"}, "simulation": {"max_steps"},
+                 "actuators": {"tau_max", "anti_windup", "backcalc_gain"}}
 
 # Scenario fields whose model-file key has another name.
 FILE_KEYS = {
@@ -63,6 +65,8 @@ FILE_KEYS = {
     "tf": "simulation.tf", "samples": "simulation.samples",
     "method": "simulation.method", "rtol": "simulation.rtol",
     "atol": "simulation.atol", "max_steps": "simulation.max_steps",
+    "tau_max": "actuators.tau_max", "anti_windup": "actuators.anti_windup",
+    "backcalc_gain": "actuators.backcalc_gain",
     "x0": "initial_state",
 }
 
@@ -261,7 +265,7 @@ class Locator:
 
     def error(self, message, section, key, allowed=None):
         return ParameterError(
-            message, field=".".join(p for p in (section, key) if p),
+            message, field=".".join(str(p) for p in (section, key) if p is not None),
             allowed=allowed, source=self.source, line=self.line_of(section, key))
 
     def locate(self, err, file_name=None):

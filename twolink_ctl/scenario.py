@@ -32,10 +32,19 @@ the same fields (:mod:`twolink_ctl.modelfile` reads and writes them);
     [simulation]
     tf = 10.0             # s
     samples = 1000
-    method = "DOP853"     # any scipy.integrate.solve_ivp method
-    rtol = 1e-10
-    atol = 1e-10
+    method = "LSODA"      # any scipy.integrate.solve_ivp method
+    rtol = 1e-11
+    atol = 1e-11
     max_steps = 2000000   # optional: budget of right-hand-side calls
+
+    [actuators]           # optional: motors that cannot give any torque
+    tau_max = [40.0, 15.0]      # N m, each joint's limit
+    anti_windup = "clamp"       # or "backcalc" (laws with integral action)
+    backcalc_gain = 0.1         # rad/(N m), for "backcalc"
+
+``[arm]`` (and ``[model]``) may also give ``payload`` [kg] at the tool and
+joint friction ``viscous = [Fv1, Fv2]`` [N m s/rad], ``coulomb = [Fc1,
+Fc2]`` [N m] (see :class:`~twolink_ctl.ArmParams`).
 """
 
 from __future__ import annotations
@@ -44,6 +53,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from . import modelfile
+from .blocks import UNKNOWN_TO_THE_CONTROLLER
 from .dynamics import ARM_FIELDS, ArmParams
 from .errors import ParameterError
 from .laws import Gains
@@ -57,12 +67,13 @@ __all__ = ["Scenario", "SOLVER_METHODS", "DEFAULT_METHOD", "DEFAULT_RTOL",
 #: Methods of :func:`scipy.integrate.solve_ivp` accepted as ``method``.
 SOLVER_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 
-# Chosen by measurement against an independent flat model integrated by
-# DOP853 at rtol = atol = 1e-13 (tests/benchmarks/): see the Performance
-# page for the work-precision table behind it.
-DEFAULT_METHOD = "DOP853"
-DEFAULT_RTOL = 1e-10
-DEFAULT_ATOL = 1e-10
+# The cheapest setting that keeps every sample of every law within 1e-9 rad
+# of an independent flat model integrated by DOP853 at rtol = atol = 1e-13
+# (worst 2.1e-10 rad, ~2,700 right-hand-side calls): the work-precision
+# table of tests/benchmarks/run.py, on the Performance page.
+DEFAULT_METHOD = "LSODA"
+DEFAULT_RTOL = 1e-11
+DEFAULT_ATOL = 1e-11
 
 #: Bound on the magnitude of every initial state entry [rad, rad/s].
 STATE_LIMIT = 1.0e3
@@ -88,6 +99,16 @@ ATOL_RANGE = (1e-14, 1.0)
 #: 1e-3, AbsTol 1e-6 (MATLAB's defaults).
 MATLAB_ODE23 = {"method": "RK23", "rtol": 1e-3, "atol": 1e-6}
 
+#: Accepted torque limits [N m].
+TAU_MAX_RANGE = (1e-6, 1e6)
+
+#: Anti-windup modes for laws with integral action (``None``: none).
+ANTI_WINDUP = ("clamp", "backcalc")
+
+#: Default back-calculation gain [rad/(N m)]: with Ki = 500 and an inertia of
+#: about 2 kg m^2, it bleeds a wound-up integral off in ~10 ms.
+BACKCALC_GAIN = 0.1
+
 #: Gains' accepted ranges, wide enough for any sensible loop and narrow
 #: enough that every accepted value can be integrated.
 GAIN_RANGES = {"kp": (1e-6, 1e8), "kv": (1e-6, 1e5), "ki": (0.0, 1e10)}
@@ -103,7 +124,8 @@ class Scenario:
         The real arm (the plant).
     model : ArmParams or None
         The arm the controller believes it drives; ``None`` means the real
-        arm (exact model knowledge).
+        arm's masses and lengths (exact model knowledge) but no payload and
+        no friction, which the controller is not told of.
     trajectory : trajectory
         The reference: any object of the trajectory protocol
         (:mod:`twolink_ctl.trajectories`); one defined in the tool's
@@ -129,6 +151,16 @@ class Scenario:
         Budget of right-hand-side calls (default :data:`MAX_STEPS`): a run
         that uses it up stops there, with what it computed, instead of
         running on for hours on a stiff or badly scaled problem.
+    tau_max : tuple of 2 floats or None
+        Each joint's torque limit [N m], > 0: an ``actuators`` saturation
+        block then stands between controller and arm.  ``None``: no limit.
+    anti_windup : {None, "clamp", "backcalc"}
+        What the integrator of a law with integral action does while the
+        torque is limited (needs `tau_max`; see
+        :func:`~twolink_ctl.integrator_system`).
+    backcalc_gain : float
+        Back-calculation gain ``Kb`` [rad/(N m)], in [1e-6, 1e3]; 0.1 by
+        default.
 
     Examples
     --------
@@ -152,6 +184,9 @@ class Scenario:
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
     max_steps: int = MAX_STEPS
+    tau_max: tuple | None = None
+    anti_windup: str | None = None
+    backcalc_gain: float = BACKCALC_GAIN
 
     def __post_init__(self):
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
@@ -187,6 +222,22 @@ class Scenario:
         set_("rtol", bounded_number("rtol", self.rtol, *RTOL_RANGE))
         set_("atol", bounded_number("atol", self.atol, *ATOL_RANGE))
         set_("max_steps", whole_number("max_steps", self.max_steps, 100))
+        if self.tau_max is not None:
+            limits = finite_vector("tau_max", self.tau_max, 2)
+            set_("tau_max", tuple(bounded_number(f"tau_max[{i}]", v, *TAU_MAX_RANGE, "N m")
+                                  for i, v in enumerate(limits)))
+        if self.anti_windup is not None:
+            if self.anti_windup not in ANTI_WINDUP:
+                raise ParameterError(
+                    f"unknown anti-windup mode {self.anti_windup!r}"
+                    f"{suggest(str(self.anti_windup), ANTI_WINDUP)}", field="anti_windup",
+                    value=self.anti_windup, allowed=", ".join(ANTI_WINDUP))
+            if self.tau_max is None:
+                raise ParameterError("anti_windup needs a torque limit tau_max: without "
+                                     "one nothing winds up", field="anti_windup",
+                                     value=self.anti_windup)
+        set_("backcalc_gain", bounded_number("backcalc_gain", self.backcalc_gain,
+                                             1e-6, 1e3, "rad/(N m)"))
 
     # -- derived values ----------------------------------------------------
 
@@ -197,8 +248,12 @@ class Scenario:
 
     @property
     def controller_model(self):
-        """The arm the controller uses: `model`, or `arm` when that is None."""
-        return self.arm if self.model is None else self.model
+        """The arm the controller uses: `model`, or else :meth:`nominal_arm`."""
+        return self.nominal_arm() if self.model is None else self.model
+
+    def nominal_arm(self):
+        """The real arm as a controller knows it untold: no payload, no friction."""
+        return dataclasses.replace(self.arm, **UNKNOWN_TO_THE_CONTROLLER)
 
     @property
     def solver(self):
@@ -285,7 +340,35 @@ class Scenario:
                               "atol": self.atol}
         if self.max_steps != MAX_STEPS or complete:
             data["simulation"]["max_steps"] = self.max_steps
+        actuators = {}
+        if self.tau_max is not None:
+            actuators["tau_max"] = list(self.tau_max)
+        if self.anti_windup is not None:
+            actuators["anti_windup"] = self.anti_windup
+        if self.backcalc_gain != BACKCALC_GAIN or self.anti_windup == "backcalc":
+            actuators["backcalc_gain"] = self.backcalc_gain
+        if actuators:
+            data["actuators"] = actuators
         return data
+
+    def with_model_error(self, fraction):
+        """A copy whose controller believes every mass and length ``1 + fraction`` times.
+
+        ``fraction = 0.2`` makes ``m1, m2, a1, a2`` and the payload the
+        controller believes 20 % larger than the real arm's (``-0.2``: 20 %
+        smaller), for quick robustness studies.
+
+        Examples
+        --------
+        >>> Scenario().with_model_error(0.2).controller_model.m2
+        1.2
+        """
+        fraction = bounded_number("model_error", fraction, -0.9, 10.0)
+        base = self.controller_model
+        scale = 1.0 + fraction
+        return self.replace(model=dataclasses.replace(
+            base, m1=base.m1 * scale, m2=base.m2 * scale, a1=base.a1 * scale,
+            a2=base.a2 * scale, payload=base.payload * scale))
 
     def to_toml(self):
         """The scenario as the text of a model file."""
@@ -297,7 +380,8 @@ class Scenario:
 
         Sections ``[arm]`` and ``[model]`` may be partial: the keys given
         override Example 3.4-1's arm (for ``[arm]``) or the real arm (for
-        ``[model]``); ``[model]`` may be left out (exact knowledge).  The
+        ``[model]``, whose payload and friction are zero unless given);
+        ``[model]`` may be left out (exact knowledge of the arm).  The
         other sections are required with all their keys
         (``trajectory.kind`` defaults to ``"sinusoid"``,
         ``simulation.max_steps`` to :data:`MAX_STEPS`).  Unknown sections or
@@ -308,14 +392,16 @@ class Scenario:
         modelfile.check_layout(data, where)
         try:
             arm = where.build(_partial_arm(ArmParams()), data["arm"], "arm")
-            model = (where.build(_partial_arm(arm), data["model"], "model")
+            nominal = dataclasses.replace(arm, **UNKNOWN_TO_THE_CONTROLLER)
+            model = (where.build(_partial_arm(nominal), data["model"], "model")
                      if "model" in data else None)
             trajectory = where.build(lambda **table: trajectory_from_dict(table),
                                      data["trajectory"], "trajectory")
             gains, simulation = data["gains"], data["simulation"]
             return cls(arm=arm, model=model, trajectory=trajectory,
                        kp=gains["kp"], kv=gains["kv"], ki=gains["ki"],
-                       x0=modelfile.initial_state(data["initial_state"]), **simulation)
+                       x0=modelfile.initial_state(data["initial_state"]),
+                       **simulation, **data.get("actuators", {}))
         except ParameterError as err:
             raise where.locate(err) from None
 

@@ -11,7 +11,8 @@ import numpy as np
 
 import scipy.integrate
 
-from .diagram import closed_loop
+from .compiled import CallCounter, compile_system
+from .diagram import closed_loop, scenario_params
 from .dynamics import tool_position
 from .errors import ParameterError, SimulationError
 from .files import atomic_writer
@@ -67,7 +68,10 @@ class SimulationResult:
     e, de : ndarray
         Tracking error ``q_d - q`` [rad] and its rate [rad/s].
     tau : ndarray
-        Joint torques [N m].
+        Joint torques the arm receives [N m].
+    tau_cmd : ndarray or None
+        Torques the controller commands [N m], with a torque limit
+        (``scenario.tau_max``) only; ``tau`` is then the limited torque.
     eps : ndarray or None
         Integral of the error [rad s], for laws with integral action.
     status : {"ok", "diverged", "stopped"}
@@ -105,6 +109,7 @@ class SimulationResult:
     de: np.ndarray = field(repr=False)
     tau: np.ndarray = field(repr=False)
     eps: np.ndarray | None = field(repr=False)
+    tau_cmd: np.ndarray | None = field(default=None, repr=False)
     diverged: bool = False
     diverged_at: float | None = None
     divergence_reason: str | None = None
@@ -128,7 +133,8 @@ class SimulationResult:
         data = {"t": self.t}
         for name, signal in (("q", self.q), ("dq", self.dq),
                              ("q{}d", self.q_desired), ("e", self.e),
-                             ("tau", self.tau), ("eps", self.eps)):
+                             ("tau", self.tau), ("tau{}_cmd", self.tau_cmd),
+                             ("eps", self.eps)):
             if signal is None:
                 continue
             for joint in range(2):
@@ -139,8 +145,9 @@ class SimulationResult:
     def to_csv(self, path):
         """Write one row per sample, full precision (``repr`` of each float).
 
-        Header ``t,q1,q2,dq1,dq2,q1d,q2d,e1,e2,tau1,tau2`` (laws with
-        integral action add ``eps1,eps2``).  The file is written to a temporary name and renamed
+        Header ``t,q1,q2,dq1,dq2,q1d,q2d,e1,e2,tau1,tau2``; with a torque
+        limit ``tau1_cmd,tau2_cmd`` follow (``tau`` is the applied torque),
+        and laws with integral action add ``eps1,eps2``.  The file is written to a temporary name and renamed
         into place, so a failure never leaves a truncated file.
         """
         data = self.columns()
@@ -174,7 +181,7 @@ class SimulationResult:
         }
 
 
-def simulate(law, scenario=None, progress=None, **overrides):
+def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
     """Simulate the closed loop of `law` over ``linspace(0, tf, samples)``.
 
     Parameters
@@ -187,6 +194,11 @@ def simulate(law, scenario=None, progress=None, **overrides):
     progress : callable, optional
         ``progress(t, tf)``, called with the simulated time [s] at most ten
         times a second while the solver runs (for a progress bar).
+    system : control.InterconnectedSystem, optional
+        A closed loop of `law` built before (:func:`~twolink_ctl.closed_loop`),
+        run again with this scenario's numbers as its ``params``: one diagram
+        serves many runs, as in :func:`~twolink_ctl.sweep`.  Only numbers
+        travel as params: it must have the blocks this scenario needs.
     **overrides
         Scenario fields to change for this run, e.g. ``ki=100``, ``tf=5``,
         ``m2=1.5``, or ``**tc.MATLAB_ODE23`` (the original's solver).
@@ -223,9 +235,9 @@ def simulate(law, scenario=None, progress=None, **overrides):
     if progress is not None and not callable(progress):
         raise ParameterError("progress must be a function progress(t, tf)",
                              field="progress", value=progress)
-    system = closed_loop(law, scenario)
+    system = closed_loop(law, scenario) if system is None else system
     timepts = np.linspace(0.0, scenario.tf, scenario.samples)
-    counted = _CountedSystem(system)
+    counted = CallCounter()
     events = [_divergence_event(system, scenario, timepts),
               _budget_event(counted, scenario, progress)]
     x0 = initial_state(system, scenario)
@@ -234,12 +246,15 @@ def simulate(law, scenario=None, progress=None, **overrides):
     start = time.perf_counter()
     with np.errstate(all="ignore"):
         try:
-            response = ct.input_output_response(
-                counted.system, timepts, 0.0, x0, solve_ivp_method=scenario.method,
+            # The compiled evaluation of the diagram, integrated by
+            # python-control; the outputs come in one pass afterwards.
+            response = compile_system(system).input_output_response(
+                timepts, 0.0, x0, scenario_params(scenario), rhs_counter=counted,
+                solve_ivp_method=scenario.method,
                 ignore_errors=True, solve_ivp_kwargs=kwargs)
         except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as err:
             raise SimulationError(f"law {law.name}: "
-                                  + _failure(counted, scenario, x0, kwargs, err)) from None
+                                  + _failure(system, scenario, x0, kwargs, err)) from None
     wall_time = time.perf_counter() - start
     if not response.success:
         raise SimulationError(
@@ -261,41 +276,17 @@ def initial_state(system, scenario):
     return x0
 
 
-class _CountedSystem:
-    """The closed loop behind a wrapper that counts right-hand-side calls.
-
-    The count is a property of one run, so it lives on this wrapper, built
-    for that run, and not on any block.
-    """
-
-    def __init__(self, system):
-        self.calls = 0
-
-        def update(t, x, u, params):
-            self.calls += 1
-            return system.dynamics(t, x, u, params)
-
-        def output(t, x, u, params):
-            return system.output(t, x, u, params)
-
-        self.inner = system
-        self.system = ct.nlsys(
-            update, output, inputs=system.input_labels, outputs=system.output_labels,
-            states=system.state_labels, params=system.params, name=system.name)
-
-
-def _failure(counted, scenario, x0, kwargs, err):
+def _failure(system, scenario, x0, kwargs, err):
     """The solver's own words for a run python-control could not wrap up.
 
     When the solver fails at its first step, python-control cannot build a
     response and says only "State vector is the wrong shape"; the solver's
     reason is found by asking it again directly.
     """
-    system = counted.inner
     try:
         with np.errstate(all="ignore"):
             solution = scipy.integrate.solve_ivp(
-                lambda t, x: system.dynamics(t, x, [], system.params),
+                lambda t, x: system.dynamics(t, x, [], scenario_params(scenario)),
                 (0.0, scenario.tf), x0, method=scenario.method,
                 rtol=scenario.rtol, atol=scenario.atol)
         if not solution.success:
@@ -380,7 +371,10 @@ def _budget_event(counted, scenario, progress):
         if left <= 0 and remaining.time is None:
             remaining.time = t
             remaining.reason = STOPPED_REASON.format(budget=budget, t=t)
-        return float(left) if remaining.time is None else -1.0
+        # Once used up, a function of t with its root where the budget ran
+        # out: the solver's root search on the last step then finds it
+        # (a constant -1 gave it no sign change, and a ValueError).
+        return float(left) if remaining.time is None else float(remaining.time - t)
 
     remaining.terminal = True
     remaining.time, remaining.reason, remaining.status = None, None, "stopped"
@@ -424,7 +418,7 @@ def _result(law, scenario, response, stop, nfev, wall_time):
         law=law, scenario=scenario, response=response, t=t,
         q=signal("q"), dq=signal("dq"), q_desired=signal("q_d"),
         dq_desired=signal("dq_d"), e=signal("e"), de=signal("de"),
-        tau=signal("tau"), eps=signal("eps"), diverged=diverged,
+        tau=signal("tau"), eps=signal("eps"), tau_cmd=signal("tau_cmd"), diverged=diverged,
         diverged_at=float(stopped_at) if diverged else None,
         divergence_reason=reason if diverged else None, nfev=nfev,
         wall_time=wall_time, status=status, stop_reason=reason)

@@ -44,11 +44,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ParameterError
-from .validation import finite_vector, positive_number, suggest
+from .validation import bounded_number, finite_vector, positive_number, suggest
 
 __all__ = ["Sinusoid", "SinusoidTrajectory", "Quintic", "Circle", "TRAJECTORIES",
            "register_trajectory", "trajectory_from_dict", "file_keys",
            "is_trajectory"]
+
+#: Accepted joint angles of a reference [rad], and times [s]: wide enough for
+#: any study, narrow enough that the signals stay far from overflow.
+ANGLE_RANGE = (-1e4, 1e4)
+TIME_RANGE = (1e-3, 1e5)
+
+
+def _angles(field, value):
+    pair = finite_vector(field, value, 2)
+    return tuple(bounded_number(f"{field}[{i}]", v, *ANGLE_RANGE, "rad")
+                 for i, v in enumerate(pair))
+
+
+def _duration(field, value):
+    return bounded_number(field, value, *TIME_RANGE, "s")
+
 
 #: The members every trajectory has (see the module docstring).
 PROTOCOL = ("kind", "desired", "cycle_time", "horizon", "description", "to_dict")
@@ -83,10 +99,8 @@ class Sinusoid:
     period: float = 1.0
 
     def __post_init__(self):
-        object.__setattr__(self, "amplitude",
-                           finite_vector("trajectory.amplitude", self.amplitude, 2))
-        object.__setattr__(self, "period",
-                           positive_number("trajectory.period", self.period))
+        object.__setattr__(self, "amplitude", _angles("trajectory.amplitude", self.amplitude))
+        object.__setattr__(self, "period", _duration("trajectory.period", self.period))
 
     @property
     def frequency(self):
@@ -112,8 +126,10 @@ class Sinusoid:
         """Return ``(q_d, dq_d, ddq_d)`` [rad, rad/s, rad/s^2] at time(s) `t` [s]."""
         w = self.frequency
         a1, a2 = self.amplitude
-        wt = w * np.asarray(t, dtype=float)
-        s, c = np.sin(wt), np.cos(wt)
+        # One time (the simulation's hot path): math, a tenth of NumPy's cost.
+        trig = math if isinstance(t, float) else np
+        wt = w * (t if trig is math else np.asarray(t, dtype=float))
+        s, c = trig.sin(wt), trig.cos(wt)
         q_d = np.array([a1 * s, a2 * c])
         dq_d = np.array([a1 * w * c, -a2 * w * s])
         return q_d, dq_d, -w**2 * q_d
@@ -146,8 +162,9 @@ class Quintic:
     Examples
     --------
     >>> move = Quintic(start=(0.0, 0.0), end=(1.0, -0.5), duration=2.0)
-    >>> [v.tolist() for v in move.desired(2.0)]
-    [[1.0, -0.5], [0.0, 0.0], [0.0, 0.0]]
+    >>> q_d, dq_d, ddq_d = move.desired(2.0)
+    >>> q_d.tolist(), bool(abs(dq_d).max() == abs(ddq_d).max() == 0.0)
+    ([1.0, -0.5], True)
     """
 
     kind = "quintic"
@@ -156,10 +173,9 @@ class Quintic:
     duration: float = 2.0
 
     def __post_init__(self):
-        object.__setattr__(self, "start", finite_vector("trajectory.start", self.start, 2))
-        object.__setattr__(self, "end", finite_vector("trajectory.end", self.end, 2))
-        object.__setattr__(self, "duration",
-                           positive_number("trajectory.duration", self.duration))
+        object.__setattr__(self, "start", _angles("trajectory.start", self.start))
+        object.__setattr__(self, "end", _angles("trajectory.end", self.end))
+        object.__setattr__(self, "duration", _duration("trajectory.duration", self.duration))
 
     cycle_time = None
 
@@ -231,7 +247,7 @@ class Circle:
     >>> circle = Circle(center=(1.2, 0.3), radius=0.2, period=4.0)
     >>> import twolink_ctl as tc
     >>> q_d = circle.desired(0.0)[0]
-    >>> [round(v, 12) for v in tc.tool_position(q_d, tc.ArmParams())]
+    >>> tc.tool_position(q_d, tc.ArmParams()).round(12).tolist()
     [1.4, 0.3]
     """
 
@@ -250,7 +266,7 @@ class Circle:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
         set_("center", finite_vector("trajectory.center", self.center, 2))
         set_("radius", positive_number("trajectory.radius", self.radius))
-        set_("period", positive_number("trajectory.period", self.period))
+        set_("period", _duration("trajectory.period", self.period))
         set_("a1", positive_number("trajectory.a1", self.a1))
         set_("a2", positive_number("trajectory.a2", self.a2))
         if self.elbow not in ("up", "down"):

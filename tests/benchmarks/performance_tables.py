@@ -1,0 +1,141 @@
+"""The tables of a benchmark run (run.py's JSON) as Markdown.
+
+One rendering for the terminal and for docs/performance.md, which holds
+the output of ``python tests/benchmarks/run.py --markdown FILE.json``
+between its ``<!-- tables -->`` markers (tests/test_compiled.py checks that
+the page and the committed JSON agree).
+"""
+
+from __future__ import annotations
+
+#: Issue 10's targets, shown beside the measured figures.
+TARGETS = {
+    "simulate": "<= 3x (stretch 1.5x)",
+    "simulate --law pid": "<= +1.2 s",
+    "simulate (all laws)": "<= +2.5 s",
+    "simulate --law pid --no-plots": "<= +0.4 s",
+    "analyze --law pid": "<= +1.5 s",
+    "analyze (all laws)": "<= +3 s",
+    "sweep": ">= 1.7x",
+}
+
+
+def seconds(value, unit="s"):
+    scale = {"s": 1.0, "ms": 1e3}[unit]
+    return f"{value * scale:.3g} {unit}"
+
+
+def spread(figure, unit="s", suffix=None):
+    """``median (min-max)`` of a spread dict."""
+    if suffix is not None:
+        return f"{figure['median']:.2f}{suffix} ({figure['min']:.2f}-{figure['max']:.2f})"
+    scale = {"s": 1.0, "ms": 1e3}[unit]
+    return (f"{figure['median'] * scale:.3g} {unit} "
+            f"({figure['min'] * scale:.3g}-{figure['max'] * scale:.3g})")
+
+
+def table(header, rows):
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def machine_line(results):
+    m = results["machine"]
+    busy = "busy (other work was running: rerun when quiet)" if results.get("busy") \
+        else "quiet"
+    return (f"Measured {results['date']} on {m['platform']}, {m['cores']} cores; Python "
+            f"{m['python']}, NumPy {m['numpy']}, SciPy {m['scipy']}, python-control "
+            f"{m['control']}, twolink_ctl {m['twolink_ctl']}.  Load average "
+            f"{results['load_before']} before, {results['load_after']} after: {busy}."
+            + ("  `--quick`: a smoke run, not figures to quote." if results["quick"] else "")
+            + "\n")
+
+
+def simulate_table(section):
+    solver = section["solver"]
+    rows = []
+    for law, case in section["laws"].items():
+        plain = case.get("python_control_s")
+        rows.append([
+            f"`{law}`", spread(case["simulate_s"], "ms"), spread(case["flat_solve_ivp_s"], "ms"),
+            spread(case["ratio"], suffix="x"), spread(case["cpu_ratio"], suffix="x"),
+            f"{case['rhs_calls']} / {case['flat_rhs_calls']}",
+            spread(case["floor_ratio"], suffix="x"),
+            "" if plain is None else f"{seconds(plain)} ({case['python_control_over_compiled']:.1f}x)",
+            "" if plain is None else f"{case['compiled_minus_python_control']:.1g}"])
+    caption = (f"{solver['method']}, rtol {solver['rtol']:.0e}, atol {solver['atol']:.0e}; "
+               f"target {TARGETS['simulate']} the flat `solve_ivp`.\n")
+    return caption + "\n" + table(
+        ["law", "`tc.simulate`", "flat `solve_ivp`", "ratio", "ratio of CPU times",
+         "RHS calls (diagram / flat)", "flat RHS through `input_output_response`",
+         "python-control's own evaluation (x compiled)",
+         "max abs difference, compiled vs python-control"], rows)
+
+
+def tolerance(row):
+    return f"{row['rtol']:.0e}" if row["rtol"] == row["atol"] else \
+        f"{row['rtol']:.0e} / {row['atol']:.0e}"
+
+
+def error(value):
+    return "did not finish" if value is None else f"{value:.1e}"
+
+
+def work_precision_table(table_by_law):
+    laws = list(table_by_law)
+    first = table_by_law[laws[0]]
+    rows = []
+    for index, row in enumerate(first):
+        entries = [table_by_law[law][index] for law in laws]
+        rows.append([row["method"], tolerance(row)]
+                    + [f"{error(e['max_error_rad'])}, {e['rhs_calls']}, "
+                       f"{seconds(e['wall_s']['median'], 'ms')}" for e in entries])
+    return table(["method", "rtol (/ atol)"] + [f"`{law}`: error, RHS calls, time"
+                                                for law in laws], rows)
+
+
+def default_line(choice):
+    if choice is None:
+        return "No candidate kept every law within the goal.\n"
+    drake = choice["drake"]
+    return (f"Cheapest setting within {choice['goal_rad']:.0e} rad on every sample of every "
+            f"law: **{choice['method']}, rtol {choice['rtol']:.0e}, atol "
+            f"{choice['atol']:.0e}** (worst error {choice['worst_error_rad']:.1e} rad, "
+            f"{choice['rhs_calls_per_run']:.0f} RHS calls and "
+            f"{seconds(choice['wall_s_per_run'], 'ms')} per run).  Drake: "
+            f"{seconds(drake['wall_s'], 'ms')} at {drake['error_rad']:.0e} rad, "
+            f"{drake['source']}.\n")
+
+
+def cli_table(cli):
+    rows = [["`python -c \"import control\"`", spread(cli["import_control_s"]), "", "", ""]]
+    for name, case in cli.items():
+        if name == "import_control_s":
+            continue
+        rows.append([f"`python -m twolink_ctl.{name}`", spread(case["s"]),
+                     spread(case["minus_import_s"]), TARGETS.get(name, ""),
+                     case["exit"]])
+    return table(["command", "time", "more than the import", "target", "exit status"], rows)
+
+
+def sweep_line(sweep):
+    if "skipped" in sweep:
+        return f"Sweep: skipped ({sweep['skipped']}).\n"
+    return (f"Sweep of `{sweep['law']}` over {sweep['points']} values of Ki: serial "
+            f"{spread(sweep['serial_s'])}, 2 workers {spread(sweep['two_workers_s'])}, "
+            f"speed-up {spread(sweep['speedup'], suffix='x')} (target "
+            f"{TARGETS['sweep']}).\n")
+
+
+def markdown(results):
+    """Every table of `results` (run.py's JSON), in Markdown."""
+    parts = [machine_line(results),
+             "### A simulation against its flat equations\n",
+             *(simulate_table(section) for section in results["simulate"]),
+             "### Work and precision (defaults' time grid, error in q against rtol = "
+             "atol = 1e-13)\n", work_precision_table(results["work_precision"]),
+             default_line(results["default"]),
+             "### The command line\n", cli_table(results["cli"]),
+             "### Sweeps\n", sweep_line(results["sweep"])]
+    return "\n".join(parts)

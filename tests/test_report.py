@@ -1,0 +1,155 @@
+"""The report text: numbers one way, tables in two flavours, prose chosen by what holds."""
+
+import json
+
+import numpy as np
+import pytest
+
+import twolink_ctl as tc
+from twolink_ctl import analysis, report
+from conftest import LAW_NAMES
+
+JSON_KEYS = ["law", "gains", "times", "poles", "max_real_part", "min_damping", "stable",
+             "margins", "margins_along_trajectory"]
+
+
+@pytest.fixture(scope="module")
+def results():
+    """Every built-in law analysed at 6 frozen times."""
+    return {law: analysis.analyze(law, times=6) for law in LAW_NAMES}
+
+
+# -- numbers, poles, tables --------------------------------------------------------
+
+def test_numbers_are_formatted_one_way():
+    assert report.format_number(82.3) == "82.3" and report.format_number(82.31) == "82.31"
+    assert report.format_number(76.34541525) == "76.35"
+    assert report.format_number(2.4766e-05) == "2.477e-05"
+    assert report.format_number(float("inf")) == "inf"
+    assert report.format_number(float("-inf")) == "-inf"
+    assert report.format_number(float("nan")) == "none"
+    assert report.format_number(1999.9999999952, 10) == "2000"
+
+
+def test_poles_are_grouped_into_pairs_and_repeats():
+    assert report.format_poles([-10, -10 + 2e-5j, -10 - 2e-5j, -10]) == "-10 (×4)"
+    poles = np.tile(np.roots([1, 20, 100, 500]), 2)
+    assert report.format_poles(poles) == "-15.65 (×2), -2.174 ± 5.217j (×2)"
+
+
+def test_the_old_names_still_import_from_analysis():
+    assert analysis.format_number is report.format_number
+    assert analysis.format_poles is report.format_poles
+    assert analysis.markdown_report is report.markdown_report
+
+
+def test_tables_in_both_flavours():
+    rows = [["joint 1", "0.25 (lower)"], ["joint 2", "inf"]]
+    terminal = report.table(["loop", "gain margin"], rows, "terminal").splitlines()
+    assert terminal == ["loop        gain margin", "joint 1    0.25 (lower)",
+                        "joint 2             inf"]
+    markdown = report.table(["loop", "gain margin"], rows, "markdown").splitlines()
+    assert markdown == ["| loop | gain margin |", "|---|---:|", "| joint 1 | 0.25 (lower) |",
+                        "| joint 2 | inf |"]
+    with pytest.raises(ValueError, match="flavour"):
+        report.table(["a"], [], "html")
+
+
+def test_one_margin_table_for_the_terminal_the_report_and_the_docs(results):
+    pid = results["pid"].margins
+    terminal = report.margin_table(pid, "terminal")
+    markdown = report.margin_table(pid, "markdown")
+    assert "joint 1    0.25 (lower)" in terminal
+    assert "| joint 1 | 0.25 (lower) | -12.04 |" in markdown
+    docs = report.margin_table([results[law].margins for law in ("ct", "pid")], "markdown",
+                               labels=["ct", "pid"], disk=True)
+    lines = docs.splitlines()
+    assert lines[0].startswith("| law | loop | gain margin |")
+    assert lines[0].endswith("disk margin |")
+    assert lines[2].startswith("| ct | joint 1 | inf |") and lines[2].endswith("| 1.414 |")
+    assert lines[3].startswith("|  | joint 2 |") and lines[3].endswith("|  |")
+    assert lines[4].startswith("| pid | joint 1 | 0.25 (lower) |")
+
+
+def test_a_gain_margin_range_says_lower_and_upper(results):
+    along = results["ct"].margins_along_trajectory
+    low, high = along.extremes("gain_margin")
+    assert low.gain_margin < 1 and np.isinf(high.gain_margin)
+    text = report.gain_margin_range_text(low, high)
+    assert text.endswith("(lower) to inf")
+    assert "(lower) to inf" in report.terminal_report(results["ct"])
+
+
+# -- the terminal report -------------------------------------------------------------
+
+def test_terminal_report_prints_only_the_gains_a_law_uses(results):
+    for law, result in results.items():
+        first = report.terminal_report(result).splitlines()[0]
+        assert ("Ki = 500" in first) == tc.LAWS[law].integral_action, first
+        assert "Kp = 100, Kv = 20" in first
+
+
+def test_terminal_report_of_pid(results):
+    text = report.terminal_report(results["pid"])
+    assert "joint 1    0.25 (lower)" in text
+    assert "Routh-Hurwitz Kp Kv = 2000; linearised diagram 2000 (relative difference" in text
+    assert text.splitlines()[-1].startswith("  verdict: law pid: stable")
+
+
+# -- JSON ----------------------------------------------------------------------------------
+
+def test_json_keys_are_those_of_every_earlier_report(results):
+    for law, result in results.items():
+        data = json.loads(json.dumps(result.to_json_dict(), allow_nan=False))
+        extra = ["ki_limit_routh_hurwitz", "ki_limit_linearized"] \
+            if tc.LAWS[law].integral_action else []
+        assert list(data) == JSON_KEYS + extra, law
+        assert data["gains"] == {"kp": 100.0, "kv": 20.0, "ki": 500.0}
+
+
+# -- prose chosen by what holds -------------------------------------------------------------
+
+OLD_PARAGRAPH = "Why they move although the closed-loop poles of exact computed torque do not"
+
+
+def test_no_paragraph_is_written_for_another_law(results):
+    texts = {law: result.to_markdown() for law, result in results.items()}
+    for law, text in texts.items():
+        assert OLD_PARAGRAPH not in text
+        moves = results[law].trajectory.moves
+        assert ("The closed-loop poles are the same at every frozen time" in text) == (not moves)
+        assert ("The closed-loop poles move along the reference" in text) == moves
+        integral = tc.LAWS[law].integral_action
+        assert ("three ways" in text) == integral
+        assert ("This law has no integral action" in text) == (not integral)
+        assert ("Here each joint's loop is (Kv s^2 + Kp s + Ki) / s^3" in text) == integral
+    assert not results["ct"].trajectory.moves
+    assert results["pid"].trajectory.moves and results["pd-gravity"].trajectory.moves
+
+
+def test_textbook_prose_only_where_the_law_scales_by_the_inertia(results):
+    for law, result in results.items():
+        text = result.to_markdown()
+        textbook = result.textbook_polynomial() is not None
+        assert ("The law scales its damping and stiffness by the arm's inertia" in text) \
+            == textbook, law
+        assert ("not multiples of the inertia" in text) == (not textbook), law
+    assert results["pd"].textbook_polynomial() is None
+    assert not results["pd"].rest_loop_is_textbook()
+    assert results["ct"].rest_loop_is_textbook() and results["pid"].rest_loop_is_textbook()
+
+
+def test_a_mismatched_model_is_not_called_textbook():
+    scenario = tc.Scenario(model=tc.ArmParams(m2=1.5))
+    result = analysis.analyze("pd-gravity", scenario, times=3)
+    assert result.textbook_polynomial() is None
+    text = result.to_markdown()
+    assert "The controller's model differs from the arm" in text
+    assert "mismatched" in text
+
+
+def test_figures_are_listed_with_captions(results):
+    text = report.markdown_report(results["ct"], explain=False, figures=["ct_bode.png"])
+    assert "![Bode plot of each joint's loop at the rest point, margins marked.](ct_bode.png)" \
+        in text
+    assert "What this analysis shows" not in text

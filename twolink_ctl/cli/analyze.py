@@ -1,0 +1,257 @@
+"""``python -m twolink_ctl.analyze``: linearise laws, print a report, write files.
+
+Linearises the closed loop of each law asked for (by default every
+registered law) with :mod:`twolink_ctl.analysis`, prints a report (poles,
+margins, the Ki limit where a law has integral action, a verdict line per
+law) and writes, per law, ``LAW_analysis.json``, ``LAW_analysis.md`` and
+the analysis figures, plus ``run.json``.  Also installed as
+``twolink-analyze``.  Exit statuses are those of
+:mod:`twolink_ctl.cli.stop`; an unstable gain set is a result, not an
+error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from .. import analysis, report
+from ..errors import SimulationError
+from ..files import atomic_writer
+from . import common
+from .output import failure_reason
+
+__all__ = ["build_parser", "main", "write_reports", "MAX_TIMES", "MAX_POINTS"]
+
+#: Upper bound on ``--times``: each frozen time is one linearisation and
+#: one margin computation, about 10 ms for pid (measured: 50 to 400 times
+#: added 3.1 s); 2000 take some 20 s, beyond that a run only grows longer.
+MAX_TIMES = 2000
+
+#: Upper bound on how many ``--at`` rest points one run analyses.
+MAX_POINTS = 50
+
+_EXAMPLES = """\
+examples:
+  python -m twolink_ctl.analyze
+      every law on Lewis Example 3.4-1; reports and figures in results/analysis/
+  python -m twolink_ctl.analyze --law pid --ki 2500
+      an integral gain above Kp*Kv = 2000: reported as unstable, with its poles
+  python -m twolink_ctl.analyze --law ct --at 0.5 1.0 --out ct-analysis
+      law 1, with the loop margins also at rest at q = (0.5, 1.0) rad
+
+files written into DIR, for each law LAW (ct, ct-gravity, pd-gravity, pid, pd, ...):
+  LAW_analysis.json   law, gains, times, poles (per time, [re, im] pairs),
+                      max_real_part, min_damping, stable, margins (rest point),
+                      margins_along_trajectory (min, max), and for laws with
+                      integral action ki_limit_routh_hurwitz,
+                      ki_limit_linearized; infinite values are the string
+                      "inf", missing ones "nan"
+  LAW_analysis.md     the same as a report with tables and a verdict
+  LAW_poles, LAW_bode, LAW_nyquist, LAW_margins, pid_ki_sweep  figures
+and run.json (scenario, laws, versions, command line, status).  Other files
+in DIR are left alone; one run at a time may write into DIR.
+
+exit status: 0 success (also for an unstable gain set: that is the
+result); 1 a file that could not be written or an analysis that failed;
+2 bad usage or input (nothing written); 130 interrupted (Ctrl-C),
+143 terminated (SIGTERM), 129 hung up (SIGHUP).
+"""
+
+
+def build_parser(prog=None):
+    """The argument parser of the command line."""
+    parser = argparse.ArgumentParser(
+        prog=prog or common.program_name("twolink-analyze", "twolink_ctl.analyze"),
+        usage="%(prog)s [--law LAW] [options]",
+        description="Linearise the two-link arm's closed loop under a "
+                    "computed-torque law (Lewis, Abdallah & Dawson, Example "
+                    "3.4-1): closed-loop poles along the reference and at "
+                    "rest, gain, phase and disk margins at the joint "
+                    "torques, and for laws with integral action the limit "
+                    "Ki < Kp*Kv three ways.",
+        epilog=_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    common.add_law_argument(parser)
+    common.add_scenario_arguments(parser)
+    group = parser.add_argument_group("analysis")
+    group.add_argument("--times", type=common.bounded_whole_argument(1, MAX_TIMES),
+                       default=analysis.DEFAULT_TIMES, metavar="N",
+                       help="frozen times along the reference (one cycle, or "
+                            f"its horizon), from 1 to {MAX_TIMES} "
+                            f"(default {analysis.DEFAULT_TIMES})")
+    group.add_argument("--at", type=common.number_argument, nargs=2, action="append",
+                       metavar=("Q1", "Q2"),
+                       help="also give the loop margins at rest at q = (Q1, Q2) "
+                            f"[rad]; may be repeated, up to {MAX_POINTS} times")
+    group.add_argument("--simulation-check", action=argparse.BooleanOptionalAction,
+                       default=True,
+                       help="for laws with integral action: simulate the "
+                            "nonlinear arm at 0.8 and 1.25 x Kp*Kv over --tf "
+                            "seconds (default: on; a few seconds)")
+    common.add_output_arguments(parser, os.path.join("results", "analysis"),
+                                figures_help="write the JSON and Markdown "
+                                             "reports only, no figures")
+    return parser
+
+
+# -- what is written -------------------------------------------------------------
+
+def write_reports(result, out, figures=(), write=None):
+    """``LAW_analysis.json`` and ``LAW_analysis.md``, each written atomically.
+
+    `figures` (paths in `out`) are shown at the end of the Markdown report.
+    `write` is a :class:`~twolink_ctl.cli.output.FileWriter` (by default
+    one of its own); returns the paths written.
+    """
+    write = write or common.FileWriter()
+    name = result.law.name
+    json_path, md_path = Path(out) / f"{name}_analysis.json", Path(out) / f"{name}_analysis.md"
+    # allow_nan=False: a NaN or infinity that escaped json_number is a bug
+    # to raise here, not an invalid file to hand over.
+    text = json.dumps(result.to_json_dict(), indent=2, allow_nan=False)
+    markdown = result.to_markdown(figures=[Path(f).name for f in figures])
+    written = []
+    for path, content in ((json_path, text + "\n"), (md_path, markdown)):
+        if write(path, lambda target, content=content: _write_text(target, content)):
+            written.append(path)
+    return written
+
+
+def _write_text(path, text):
+    with atomic_writer(path) as stream:
+        stream.write(text)
+
+
+def _write_figures(result, out, fmt, writer):
+    """The analysis figures of `result`; a failure is one line and exit status 1."""
+    from .. import plotting
+
+    started = time.time_ns()
+    try:
+        written = plotting.save_analysis_figures(result, out, fmt=fmt)
+    except (OSError, ValueError, ArithmeticError, RuntimeError) as err:
+        # The figures written before the failure are this run's: the folder
+        # is locked, so no other run wrote them.
+        names = [f"{result.law.name}_{name}.{fmt}" for name in plotting.FIGURE_NAMES]
+        written = [Path(out) / name for name in names if _written_since(Path(out) / name,
+                                                                        started)]
+        writer.problems.append(f"cannot write the figures of law {result.law.name} "
+                               f"into {out}: {failure_reason(err)}")
+    writer.written += written
+    return written
+
+
+def _written_since(path, started):
+    try:
+        return path.is_file() and path.stat().st_mtime_ns >= started
+    except OSError:
+        return False
+
+
+def _check_before_writing(args):
+    """Everything about the input that can be wrong, before a file is written."""
+    common.check_output_arguments(args)
+    scenario = common.scenario_from_args(args)
+    recorded = common.recorded_laws(args.model) if args.model and not args.law else None
+    laws, notes = common.laws_from_args(args, recorded)
+    common.check_laws_fit(laws, scenario)
+    at = [tuple(q) for q in (args.at or [])]
+    if len(at) > MAX_POINTS:
+        raise common.UsageError(f"--at is given {len(at)} times; at most {MAX_POINTS} "
+                                "rest points per run")
+    return scenario, laws, notes, at
+
+
+def _analyse(law, scenario, args, at):
+    """The analysis of one law, or a one-line reason why it failed."""
+    try:
+        return analysis.analyze(law, scenario, times=args.times, at=at,
+                                simulation=args.simulation_check and law.integral_action,
+                                simulation_tf=scenario.tf), None
+    except SimulationError as err:
+        return None, f"law {law.name}: the analysis failed: {err}"
+    except Exception as err:  # noqa: BLE001 - numerical failures, a law's own bug
+        return None, f"law {law.name}: the analysis failed: {common.describe_exception(err)}"
+
+
+def run_command(args, parser, argv):
+    """The body of the command: check, analyse, print, write."""
+    console = common.Console(parser.prog, args.quiet)
+    scenario, laws, notes, at = _check_before_writing(args)
+    for note in notes:
+        console.warn(note)
+    verdicts = {}
+
+    def details(names, status):
+        return {"analysis": {"times": args.times, "at": [list(q) for q in at],
+                             "simulation_check": bool(args.simulation_check),
+                             "verdicts": verdicts, "files": names}}
+
+    with common.OutputRun(args.out, scenario, common.law_specs(laws),
+                          common.command_line(parser, argv), details) as out:
+        for note in out.notes:
+            console.warn(note)
+        if not args.no_plots:
+            import matplotlib
+
+            matplotlib.use("Agg")
+        started = time.perf_counter()
+        for law in laws:
+            result, error = _analyse(law, common.scenario_for(law, scenario), args, at)
+            if result is None:
+                console.error(error)
+                out.outcome(law.name, "failed", error)
+                continue
+            problems = len(out.writer.problems)
+            figures = [] if args.no_plots else \
+                _write_figures(result, out.path, args.format, out.writer)
+            write_reports(result, out.path, figures, out.writer)
+            verdicts[law.name] = {"stable": bool(result.stable), "verdict": result.verdict}
+            console.say(report.terminal_report(result))
+            console.say()
+            for problem in out.writer.problems[problems:]:
+                console.error(problem)
+            out.outcome(law.name, "failed" if out.writer.problems[problems:] else "ok")
+        problems = len(out.writer.problems)
+        status = out.finish()
+        for problem in out.writer.problems[problems:]:
+            console.error(problem)
+    files = len(out.writer.written)
+    console.say(f"wrote {files} file{'s' if files != 1 else ''} to {out.path}{os.sep} in "
+                f"{time.perf_counter() - started:.1f} s")
+    return common.exit_status(status)
+
+
+def main(argv=None):
+    """Run the command line with `argv` (default ``sys.argv[1:]``).
+
+    Returns the exit status instead of raising :class:`SystemExit`, so it
+    can be called from Python and tests.
+    """
+    parser = build_parser()
+    with warnings.catch_warnings(record=True) as caught:
+        # A terminal gets one-line messages, not Python warnings with
+        # file names and source lines.
+        warnings.simplefilter("always")
+        status = common.run(parser, lambda args: run_command(args, parser, argv), argv)
+    _report_warnings(parser.prog, caught)
+    return status
+
+
+def _report_warnings(prog, caught):
+    """Print each distinct warning once, on one line."""
+    seen = set()
+    for warning in caught:
+        lines = str(warning.message).strip().splitlines()
+        if lines and lines[0] not in seen:
+            seen.add(lines[0])
+            common.Console(prog).warn(lines[0])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,495 @@
+"""What the commands share: their options, how they are read, how a run ends.
+
+Each command (``simulate``, ``analyze``, ``sweep``) builds its parser from
+the option groups here, turns the options into a scenario and laws with
+the readers here, and runs inside :func:`run` and :class:`OutputRun`::
+
+    parser = argparse.ArgumentParser(prog=program_name("twolink-x", "twolink_ctl.x"))
+    add_law_argument(parser)
+    add_scenario_arguments(parser)
+    add_output_arguments(parser, default_out="results")
+
+    def body(args):
+        check_output_arguments(args)
+        laws, notes = laws_from_args(args)
+        scenario = scenario_from_args(args)
+        with OutputRun(args.out, scenario, law_specs(laws),
+                       command_line(parser, argv)) as out:
+            ...
+            out.finish()
+        return exit_status(out.status)
+
+    main = lambda argv=None: run(parser, body, argv)
+
+Exit statuses, signals and the stop path: :mod:`twolink_ctl.cli.stop`;
+the folder, its lock and ``run.json``: :mod:`twolink_ctl.cli.output`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import traceback
+from pathlib import Path
+
+from ..errors import ParameterError
+from ..laws import LAWS, get_law
+from ..scenario import (ANTI_WINDUP, BACKCALC_GAIN, DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, MATLAB_ODE23, MAX_STEPS,
+                        SOLVER_METHODS, Scenario)
+from ..trajectories import TRAJECTORIES, trajectory_class
+from .console import Column, Console, ProgressBar, Table, format_number
+from .output import RECORD_NAME, RUN_STATUSES, FileWriter, OutputRun, versions
+from .stop import (EXIT_FAILED, EXIT_HANGUP, EXIT_INTERRUPTED, EXIT_OK,
+                   EXIT_TERMINATED, EXIT_USAGE, Interrupted, UsageError,
+                   run, signals_deferred)
+
+__all__ = [
+    # how a run ends (stop.py, output.py)
+    "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
+    "EXIT_HANGUP", "UsageError", "Interrupted", "run", "signals_deferred",
+    "exit_status", "describe_exception", "OutputRun", "FileWriter", "RECORD_NAME", "RUN_STATUSES", "versions",
+    # where it talks (console.py)
+    "Console", "Table", "Column", "ProgressBar", "format_number",
+    # argument types and names
+    "number_argument", "whole_argument", "positive_whole_argument",
+    "bounded_whole_argument", "program_name", "command_line",
+    # the option groups and their readers
+    "add_law_argument", "laws_from_args", "law_spec", "law_specs", "recorded_laws",
+    "add_scenario_arguments", "scenario_from_args", "check_laws_fit", "scenario_for",
+    "torque_limit_argument",
+    "add_output_arguments", "check_output_arguments", "FORMATS",
+    "stability_warnings",
+]
+
+#: File formats of the figures.
+FORMATS = ("png", "pdf", "svg")
+
+
+def describe_exception(err):
+    """One line for an unexpected exception: its type, message and where it arose.
+
+    For a failure inside a law of one's own (a ``KeyError`` in its
+    ``torque``, say), the file and line point at the student's code.
+
+    >>> try:
+    ...     {}["ddq_d"]
+    ... except KeyError as err:
+    ...     describe_exception(err).split(" (")[0]
+    "KeyError: 'ddq_d'"
+    """
+    text = str(err).strip().splitlines()
+    line = f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
+    frames = traceback.extract_tb(err.__traceback__)
+    if frames:
+        line += f" ({Path(frames[-1].filename).name}, line {frames[-1].lineno})"
+    return line
+
+
+def exit_status(status):
+    """The exit status for a run's final ``status`` (see :data:`RUN_STATUSES`)."""
+    return EXIT_OK if status == "ok" else EXIT_FAILED
+
+
+# -- argument types ----------------------------------------------------------------
+
+def number_argument(text):
+    """argparse type: a finite float, or a one-line error."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return value
+
+
+def whole_argument(text):
+    """argparse type: an int, or a one-line error."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+
+
+def torque_limit_argument(text):
+    """argparse type: ``N`` (both joints) or ``N1,N2`` [N m], finite numbers."""
+    parts = [part.strip() for part in str(text).split(",")]
+    if len(parts) not in (1, 2):
+        raise argparse.ArgumentTypeError(
+            f"give one limit for both joints or two separated by a comma, got {text!r}")
+    values = [number_argument(part) for part in parts]
+    return tuple(values * 2 if len(values) == 1 else values)
+
+
+def positive_whole_argument(text):
+    """argparse type: an int >= 1, or a one-line error."""
+    value = whole_argument(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def bounded_whole_argument(low, high):
+    """argparse type: an int from `low` to `high`, or a one-line error naming the range."""
+    def parse(text):
+        value = whole_argument(text)
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low}, got {value}")
+        if value > high:
+            raise argparse.ArgumentTypeError(f"must be at most {high} (the range is "
+                                             f"{low} to {high}), got {value}")
+        return value
+    return parse
+
+
+def program_name(script, module):
+    """How the user started us: the console `script`, else ``python -m module``."""
+    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    return name if name.startswith(script) else f"python -m {module}"
+
+
+def command_line(parser, argv=None):
+    """The command line as words, for the record: ``prog`` and the arguments."""
+    return parser.prog.split() + list(sys.argv[1:] if argv is None else argv)
+
+
+# -- laws ------------------------------------------------------------------------------
+
+def add_law_argument(parser):
+    """``--law``: a registered name, a number, ``FILE.py:NAME`` or ``all``; repeatable.
+
+    The default (None) means every registered law, or those of a
+    ``run.json`` given to ``--model``.
+    """
+    names = ", ".join(f"{law.name} ({law.number})" if law.number is not None else law.name
+                      for law in LAWS.values())
+    parser.add_argument(
+        "--law", action="append", metavar="LAW",
+        help=f"control law: {names}; FILE.py:NAME, a Law named NAME in a "
+             "Python file of your own; or 'all' (the default: every law "
+             "above); may be given more than once")
+
+
+def laws_from_args(args, recorded=None):
+    """The laws ``--law`` names, once each: ``(laws, notes)``.
+
+    Without ``--law``, the laws `recorded` (names from a run record) or,
+    if None, every registered law in the registry's order.  ``all`` stands
+    for every registered law.  A law named twice runs once, with a note
+    in `notes`.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown law, or a law file that cannot be loaded.
+    UsageError
+        For two different laws of the same name (their files would be
+        written over each other).
+    """
+    specs = args.law if args.law else (recorded or ["all"])
+    laws, notes = [], []
+    for spec in specs:
+        found = list(LAWS.values()) if str(spec).strip().lower() == "all" else [get_law(spec)]
+        for law in found:
+            twin = next((known for known in laws if known.name == law.name), None)
+            if twin is None:
+                laws.append(law)
+            elif twin is not law:
+                raise UsageError(f"two different laws are named {law.name!r} "
+                                 f"({law_spec(twin)} and {law_spec(law)}); their files "
+                                 "would be written over each other")
+            else:
+                notes.append(f"law {law.name} is named more than once; it runs once")
+    return laws, list(dict.fromkeys(notes))
+
+
+def law_spec(law):
+    """How a record names `law` so that it can be found again.
+
+    A registered law by its name; a law loaded from a file as
+    ``/absolute/path/file.py:NAME``.
+    """
+    if LAWS.get(law.name) is law:
+        return law.name
+    module = sys.modules.get(getattr(law.torque, "__module__", None) or "")
+    path = getattr(module, "__file__", None)
+    if path:
+        for name, value in vars(module).items():
+            if value is law:
+                return f"{Path(path).resolve()}:{name}"
+    return law.name
+
+
+def law_specs(laws):
+    """:func:`law_spec` of each of `laws`."""
+    return [law_spec(law) for law in laws]
+
+
+def recorded_laws(path):
+    """The laws a ``run.json`` record lists (as given to :func:`get_law`), or None.
+
+    None for a file that is not JSON, or has no ``"laws"``: a TOML model
+    file names no laws.  Call it after :meth:`Scenario.from_file` has
+    accepted the file, which reports any problem with reading it.
+
+    Raises
+    ------
+    ParameterError
+        If the record's ``laws`` is not a non-empty list of laws.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".json":
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8-sig"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    laws = data.get("laws") if isinstance(data, dict) else None
+    if laws is None:
+        return None
+    if not isinstance(laws, list) or not laws or \
+            not all(isinstance(law, (str, int)) for law in laws):
+        raise ParameterError("laws must be a non-empty list of law names",
+                             field="laws", value=laws, source=str(path))
+    try:
+        for law in laws:
+            get_law(law)
+    except ParameterError as err:
+        raise err.located(str(path)) from None
+    return [str(law) for law in laws]
+
+
+# -- the scenario --------------------------------------------------------------------------
+
+#: Trajectory options: destination -> (the kinds it belongs to, field, option).
+_TRAJECTORY_OPTIONS = {
+    "amplitude": (("sinusoid",), "amplitude"),
+    "period": (("sinusoid", "circle"), "period"),
+    "start": (("quintic",), "start"),
+    "end": (("quintic",), "end"),
+    "duration": (("quintic",), "duration"),
+    "center": (("circle",), "center"),
+    "radius": (("circle",), "radius"),
+    "elbow": (("circle",), "elbow"),
+}
+
+
+def add_scenario_arguments(parser):
+    """The options that build or change a :class:`~twolink_ctl.Scenario`."""
+    group = parser.add_argument_group("scenario (defaults: Lewis Example 3.4-1)")
+    group.add_argument("--model", metavar="FILE",
+                       help="scenario model file (.toml, or a run.json written "
+                            "by an earlier run); default: the built-in Lewis "
+                            "Example 3.4-1")
+    group.add_argument("--kp", type=number_argument, metavar="KP",
+                       help="proportional gain Kp [1/s^2] (for pd [N m/rad]), > 0 "
+                            "(default 100)")
+    group.add_argument("--kv", type=number_argument, metavar="KV",
+                       help="derivative gain Kv [1/s] (for pd [N m s/rad]), > 0 "
+                            "(default 20)")
+    group.add_argument("--ki", type=number_argument, metavar="KI",
+                       help="integral gain Ki [1/s^3], >= 0, for laws with "
+                            "integral action (pid); stable iff Ki < Kp*Kv (default 500)")
+    group.add_argument("--tf", type=number_argument, metavar="SECONDS",
+                       help="final time [s], > 0 (default 10)")
+    group.add_argument("--samples", type=whole_argument, metavar="N",
+                       help="output samples on linspace(0, tf, N), >= 2 (default 1000)")
+    group.add_argument("--x0", type=number_argument, nargs=4,
+                       metavar=("Q1", "Q2", "DQ1", "DQ2"),
+                       help="initial state [rad, rad, rad/s, rad/s] "
+                            "(default 0.1 0 0 0)")
+
+    kinds = ", ".join(TRAJECTORIES)
+    path = parser.add_argument_group(
+        "reference trajectory (default: the sinusoid of Example 3.4-1)")
+    path.add_argument("--trajectory", metavar="KIND",
+                      help=f"kind of reference: {kinds} (default: sinusoid, or "
+                           "the model file's)")
+    path.add_argument("--amplitude", type=number_argument, nargs=2, metavar=("A1", "A2"),
+                      help="sinusoid: amplitudes [rad] (default 0.1 0.1)")
+    path.add_argument("--period", type=number_argument, metavar="P",
+                      help="sinusoid: P [s] in sin(pi t/P), so it repeats every "
+                           "2 P (default 1); circle: one lap [s] (default 4)")
+    path.add_argument("--start", type=number_argument, nargs=2, metavar=("Q1", "Q2"),
+                      help="quintic: joint angles at rest at t = 0 [rad] (default 0 0)")
+    path.add_argument("--end", type=number_argument, nargs=2, metavar=("Q1", "Q2"),
+                      help="quintic: joint angles at rest at the end [rad] "
+                           "(default 0.5 -0.5)")
+    path.add_argument("--duration", type=number_argument, metavar="SECONDS",
+                      help="quintic: time of the move [s], then holding --end (default 2)")
+    path.add_argument("--center", type=number_argument, nargs=2, metavar=("X", "Y"),
+                      help="circle: centre of the tool's circle [m] (default 1.2 0.3)")
+    path.add_argument("--radius", type=number_argument, metavar="R",
+                      help="circle: radius [m]; the circle must lie within the "
+                           "reach a1 + a2 (default 0.2)")
+    path.add_argument("--elbow", choices=("up", "down"),
+                      help="circle: which of the two arm postures (default up)")
+
+    beyond = parser.add_argument_group(
+        "beyond Example 3.4-1: what the controller is not told (default: none)")
+    beyond.add_argument("--payload", type=number_argument, metavar="KG",
+                        help="a point mass at the tool [kg], >= 0, that the controller "
+                             "does not know of (default 0)")
+    beyond.add_argument("--model-error", type=number_argument, metavar="FRACTION",
+                        help="the controller believes every mass and length 1 + FRACTION "
+                             "times the real arm's (0.2: 20 %% too large), from -0.9 to 10")
+    beyond.add_argument("--tau-max", type=torque_limit_argument, metavar="N*M[,N*M]",
+                        help="motor torque limit [N m], one for both joints or one per "
+                             "joint (e.g. 32,11): a saturation block between controller "
+                             "and arm")
+    beyond.add_argument("--anti-windup", choices=ANTI_WINDUP,
+                        help="what the integral of a law with integral action does while "
+                             "the torque is limited: clamp (stop integrating) or backcalc "
+                             "(bleed it off, gain --backcalc-gain); needs --tau-max")
+    beyond.add_argument("--backcalc-gain", type=number_argument, metavar="KB",
+                        help=f"back-calculation gain [rad/(N m)] (default {BACKCALC_GAIN:g})")
+
+    solver = parser.add_argument_group(
+        f"solver (default: {DEFAULT_METHOD}, rtol {DEFAULT_RTOL:g}, atol {DEFAULT_ATOL:g})")
+    solver.add_argument("--method", metavar="METHOD",
+                        help=f"solve_ivp method: {', '.join(SOLVER_METHODS)}")
+    solver.add_argument("--rtol", type=number_argument, metavar="RTOL",
+                        help="relative tolerance, > 0")
+    solver.add_argument("--atol", type=number_argument, metavar="ATOL",
+                        help="absolute tolerance, > 0")
+    solver.add_argument("--matlab-ode23", action="store_true",
+                        help="the original MATLAB solution's ode23 settings: RK23, "
+                             "rtol 1e-3, atol 1e-6 (fast, but its error of ~1e-4 "
+                             "rad exceeds law ct's tracking error)")
+    solver.add_argument("--max-steps", type=whole_argument, metavar="N",
+                        help="budget of right-hand-side evaluations per run; a "
+                             "run that needs more stops with what it has "
+                             "(exit status 1), >= 100 (default: the model "
+                             f"file's, else {MAX_STEPS:,})".replace(",", " "))
+
+
+def _trajectory(args, scenario):
+    """The reference the trajectory options describe, built through the registry."""
+    given = {dest: getattr(args, dest, None) for dest in _TRAJECTORY_OPTIONS}
+    given = {dest: value for dest, value in given.items() if value is not None}
+    kind = args.trajectory if getattr(args, "trajectory", None) else scenario.trajectory.kind
+    cls = trajectory_class(str(kind).strip().lower())
+    fields = {}
+    for dest, value in given.items():
+        kinds, name = _TRAJECTORY_OPTIONS[dest]
+        if cls.kind not in kinds:
+            raise UsageError(f"--{dest} is an option of --trajectory "
+                             f"{' or '.join(kinds)}, not of {cls.kind}")
+        fields[name] = tuple(value) if isinstance(value, list) else value
+    # (A trajectory in the tool's workspace is bound to the real arm's
+    # links by the Scenario it goes into.)
+    if isinstance(scenario.trajectory, cls):
+        if not fields:
+            return scenario.trajectory
+        return dataclasses.replace(scenario.trajectory, **fields)
+    return cls(**fields)
+
+
+def scenario_from_args(args):
+    """The scenario the options describe: the model file, then overrides.
+
+    Raises
+    ------
+    ParameterError
+        For a bad model file, an unknown trajectory kind or a value out of
+        its range.
+    UsageError
+        For options that contradict each other (``--matlab-ode23`` with
+        ``--method``, ``--radius`` for a sinusoid, an empty ``--model``).
+    """
+    model = getattr(args, "model", None)
+    if model is not None and not str(model).strip():
+        raise UsageError("--model needs a file name (it was empty)")
+    scenario = Scenario() if model is None else Scenario.from_file(model)
+    overrides = {name: getattr(args, name)
+                 for name in ("kp", "kv", "ki", "tf", "samples", "method", "rtol",
+                              "atol", "max_steps", "payload", "tau_max", "anti_windup",
+                              "backcalc_gain")
+                 if getattr(args, name, None) is not None}
+    if getattr(args, "x0", None) is not None:
+        overrides["x0"] = tuple(args.x0)
+    if getattr(args, "matlab_ode23", False):
+        clash = sorted({"method", "rtol", "atol"} & overrides.keys())
+        if clash:
+            raise UsageError("--matlab-ode23 sets method, rtol and atol; do not "
+                             f"also give --{', --'.join(clash)}")
+        overrides.update(MATLAB_ODE23)
+    if overrides:
+        scenario = scenario.replace(**overrides)
+    if hasattr(args, "trajectory"):
+        trajectory = _trajectory(args, scenario)
+        if trajectory is not scenario.trajectory:
+            scenario = scenario.replace(trajectory=trajectory)
+    if getattr(args, "model_error", None) is not None:
+        scenario = scenario.with_model_error(args.model_error)
+    return scenario
+
+
+def check_laws_fit(laws, scenario):
+    """UsageError for an anti-windup mode when no law has integral action."""
+    if scenario.anti_windup is not None and not any(law.integral_action for law in laws):
+        names = ", ".join(law.name for law in laws)
+        raise UsageError(f"--anti-windup {scenario.anti_windup} needs a law with integral "
+                         f"action ({', '.join(n for n, l in LAWS.items() if l.integral_action)})"
+                         f"; {names} has none")
+
+
+def scenario_for(law, scenario):
+    """`scenario` as `law` runs it: anti-windup only where there is an integral."""
+    if scenario.anti_windup is not None and not law.integral_action:
+        return scenario.replace(anti_windup=None)
+    return scenario
+
+
+def stability_warnings(law, scenario):
+    """Warnings, in words, for gains at or beyond the linear stability limit.
+
+    ``Kp, Kv > 0`` needs no warning: :class:`~twolink_ctl.Scenario` rejects
+    anything else, so only ``Ki < Kp Kv`` of a law with integral action is
+    left: at ``Ki = Kp Kv`` the linear loop is marginal (a sustained
+    oscillation), above it unstable.
+    """
+    law = get_law(law)
+    if not law.integral_action:
+        return []
+    ki, limit = scenario.ki, scenario.kp * scenario.kv
+    if ki < limit:
+        return []
+    condition = ("the stability condition Ki < Kp*Kv (Routh-Hurwitz on "
+                 "s^3 + Kv s^2 + Kp s + Ki)")
+    if ki == limit:
+        return [f"law {law.name}: Ki = {ki:g} = Kp*Kv, at the limit of {condition}; "
+                "the loop is marginal: expect a sustained oscillation that neither "
+                "decays nor grows"]
+    return [f"law {law.name}: Ki = {ki:g} >= Kp*Kv = {limit:g} violates {condition}; "
+            "expect the arm to diverge"]
+
+
+# -- output ----------------------------------------------------------------------------------
+
+def add_output_arguments(parser, default_out, figures_help="no figures"):
+    """``--out``, ``--format``, ``--no-plots``, ``--quiet``: the ``output`` group.
+
+    Returns the group, so that a command can add its own output options.
+    `figures_help` is the help of ``--no-plots`` (what is still written).
+    """
+    output = parser.add_argument_group("output")
+    shown = str(Path(default_out)) + "/"
+    output.add_argument("--out", default=str(default_out), metavar="DIR",
+                        help="folder for the results; created if needed, other "
+                             f"files in it are kept (default: {shown})")
+    output.add_argument("--format", default="png", choices=FORMATS,
+                        help="file format of the figures (default: png)")
+    output.add_argument("--no-plots", action="store_true", help=figures_help)
+    output.add_argument("--quiet", "-q", action="store_true",
+                        help="print nothing but errors")
+    return output
+
+
+def check_output_arguments(args):
+    """Output options that argparse cannot check: a non-empty ``--out``."""
+    if not str(args.out).strip():
+        raise UsageError("--out needs a folder name (it was empty)")

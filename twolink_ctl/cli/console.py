@@ -1,0 +1,215 @@
+"""Where a command talks: :class:`Console`, :class:`Table`, :class:`ProgressBar`.
+
+Results go to standard output, everything else (warnings, errors, the
+progress bar) to standard error, so that ``> file`` keeps only the results.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+# One way of writing a number, for the terminal, the Markdown report and
+# the docs alike.
+from ..report.text import format_number
+
+__all__ = ["Console", "Column", "Table", "ProgressBar", "format_number"]
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column of a :class:`Table`.
+
+    Attributes
+    ----------
+    heading, unit : str
+        The two heading lines (e.g. ``"|tau1|"`` and ``"[N m]"``).
+    width : int
+        Room for a typical cell; a wider cell pushes the rest of its line
+        to the right, never into the next column.
+    cell : callable
+        ``cell(row) -> str``.
+    left : bool
+        Left-aligned (text) rather than right-aligned (numbers).
+    """
+
+    heading: str
+    unit: str
+    width: int
+    cell: Callable
+    left: bool = False
+
+
+class Table:
+    """A terminal table printed row by row, as results come in.
+
+    Cells are separated by at least one space at any magnitude
+    (``1.11e-16`` never runs into ``2.898e+04``).
+
+    Examples
+    --------
+    >>> table = Table([Column("law", "", 4, str, left=True),
+    ...                Column("x", "[m]", 6, lambda r: format_number(len(r) * 1e-300))])
+    >>> print(table.header()); print(table.row("ct")); print(table.row("pid"))
+    law       x
+             [m]
+    ct    2e-300
+    pid   3e-300
+    """
+
+    SEPARATOR = " "
+
+    def __init__(self, columns):
+        self.columns = list(columns)
+
+    def _line(self, cells):
+        parts = [f"{text:<{c.width}}" if c.left else f"{text:>{c.width}}"
+                 for c, text in zip(self.columns, cells)]
+        return self.SEPARATOR.join(parts).rstrip()
+
+    def header(self):
+        """The two heading lines."""
+        return "\n".join((self._line([c.heading for c in self.columns]),
+                          self._line([c.unit for c in self.columns])))
+
+    def row(self, item):
+        """One line for `item`."""
+        return self._line([str(c.cell(item)) for c in self.columns])
+
+
+class ProgressBar:
+    """A one-line bar on a terminal: how far the simulated time has come.
+
+    It stays invisible for the first `delay` seconds (a short run needs no
+    bar), is drawn on standard error only when that is a terminal, and at
+    most every `interval` seconds.
+
+    Parameters
+    ----------
+    stream : file, optional
+        Default ``sys.stderr``.
+    delay, interval : float
+        [s] before the first drawing (default :attr:`DELAY`), and between
+        drawings.
+    clock : callable
+        Monotonic seconds (for tests).
+    enabled : bool, optional
+        Default: whether `stream` is a terminal.
+    """
+
+    #: Default `delay` [s]: a run shorter than this shows no bar.
+    DELAY = 1.0
+
+    def __init__(self, stream=None, delay=None, interval=0.1, clock=time.monotonic,
+                 enabled=None):
+        self.stream = sys.stderr if stream is None else stream
+        if enabled is None:
+            enabled = _is_terminal(self.stream)
+        self.enabled = enabled
+        self.delay = self.DELAY if delay is None else delay
+        self.interval, self.clock = interval, clock
+        self.started = clock()
+        self._drawn_at = None
+        self.visible = False
+
+    def restart(self):
+        """Count the delay from now (the start of the long part of a command)."""
+        self.started = self.clock()
+
+    def update(self, fraction, label=""):
+        """Show `fraction` (0 to 1) done, with `label` after the bar."""
+        if not self.enabled:
+            return
+        now = self.clock()
+        if now - self.started < self.delay:
+            return
+        if self._drawn_at is not None and now - self._drawn_at < self.interval:
+            return
+        self._drawn_at = now
+        fraction = min(max(float(fraction), 0.0), 1.0) if math.isfinite(fraction) else 0.0
+        columns = shutil.get_terminal_size((80, 24)).columns
+        text = f" {100 * fraction:3.0f}%  {label}"
+        width = max(10, min(40, columns - len(text) - 4))
+        filled = int(round(width * fraction))
+        line = f"[{'#' * filled}{'.' * (width - filled)}]{text}"[:max(columns - 1, 1)]
+        self._write(f"\r{line}\x1b[K")
+        self.visible = True
+
+    def clear(self):
+        """Erase the bar (before other text goes to the terminal)."""
+        if self.visible:
+            self._write("\r\x1b[K")
+            self.visible = False
+            self._drawn_at = None
+
+    def _write(self, text):
+        with contextlib.suppress(OSError, ValueError):
+            self.stream.write(text)
+            self.stream.flush()
+
+
+def _is_terminal(stream):
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError, OSError):
+        return False
+
+
+class Console:
+    """A command's voice: results on stdout, the rest on stderr.
+
+    Parameters
+    ----------
+    prog : str
+        The command's name, at the start of warnings and errors.
+    quiet : bool
+        Print nothing but errors (no results, warnings or progress bar).
+
+    A closed standard output (``... | head``) silences the results but
+    does not stop the run; a closed standard error (a terminal that hung
+    up) silences everything.
+    """
+
+    def __init__(self, prog, quiet=False):
+        self.prog, self.quiet = prog, quiet
+        self.progress = ProgressBar(enabled=False if quiet else None)
+
+    def say(self, text=""):
+        """One result line on stdout."""
+        if self.quiet:
+            return
+        self.progress.clear()
+        try:
+            print(text, flush=True)
+        except BrokenPipeError:
+            _silence_stdout()
+        except (OSError, ValueError):
+            pass
+
+    def warn(self, text):
+        """``prog: warning: text`` on stderr."""
+        if not self.quiet:
+            self._stderr(f"{self.prog}: warning: {text}")
+
+    def error(self, text):
+        """``prog: error: text`` on stderr (also when quiet)."""
+        self._stderr(f"{self.prog}: error: {text}")
+
+    def _stderr(self, line):
+        self.progress.clear()
+        with contextlib.suppress(OSError, ValueError):
+            print(line, file=sys.stderr, flush=True)
+
+
+def _silence_stdout():
+    """Point stdout at /dev/null: the reader went away, the run goes on."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)

@@ -1,0 +1,435 @@
+"""A run's output folder: its lock, its files, its record ``run.json``.
+
+:class:`OutputRun` is the one place where a command touches its folder::
+
+    with OutputRun(args.out, scenario, laws, command) as out:
+        out.write(out.path / "ct.csv", result.to_csv)
+        out.outcome("ct", "ok")
+        status = out.finish()
+
+- The folder (and missing parents) is created; if the command then ends
+  with a usage error, the folders it created are removed again.
+- The folder belongs to one run at a time: an ``fcntl`` lock on
+  :data:`LOCK_NAME` in it.  A second run into a busy folder is a
+  :class:`~twolink_ctl.cli.stop.UsageError` (exit 2) that writes nothing.
+  A lock left by a run that was killed outright is stale (the kernel
+  released it with the process): the next run takes it over and removes
+  that run's temporary files.
+- Every file is written under a temporary name named by the run's token
+  (:mod:`twolink_ctl.files`) and renamed into place; on any ending the
+  run's own temporary files are removed, and no other run's.
+- ``run.json`` is written once, atomically, at the end, with a true
+  ``status``: ``"ok"``, ``"diverged"``, ``"failed"`` or ``"interrupted"``.
+  Until then the previous run's complete record stays as it was; a run
+  stopped before it had anything to say (no file, no outcome) leaves it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import json
+import math
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+from .. import files
+from ..errors import ParameterError
+from .stop import UsageError, signals_deferred
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: folders are not locked
+    fcntl = None
+
+__all__ = ["OutputRun", "FileWriter", "LOCK_NAME", "RECORD_NAME", "RUN_STATUSES",
+           "OUTCOMES", "versions", "failure_reason"]
+
+#: The lock file of a folder in use (removed again when the run ends).
+LOCK_NAME = ".twolink_ctl.lock"
+
+#: The record of the last run into a folder.
+RECORD_NAME = "run.json"
+
+#: The values of ``run.json``'s ``status``, from the best to the worst.
+RUN_STATUSES = ("ok", "diverged", "failed", "interrupted")
+
+# How much the folder probe writes [bytes]: room for a small file.
+_PROBE_BYTES = 4096
+
+#: What a law's entry in ``run.json``'s ``outcomes`` may say.
+OUTCOMES = ("ok", "diverged", "stopped", "failed")
+
+
+def versions():
+    """Versions of this package, its dependencies and Python."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    found = {}
+    for name in ("twolink_ctl", "control", "numpy", "scipy", "matplotlib"):
+        try:
+            found[name] = version(name)
+        except PackageNotFoundError:
+            found[name] = None
+    found["python"] = platform.python_version()
+    return found
+
+
+def failure_reason(err):
+    """One line for an exception raised while writing a file."""
+    if isinstance(err, OSError) and err.strerror:
+        return err.strerror
+    text = str(err).strip().splitlines()
+    return text[0] if text else type(err).__name__
+
+
+class FileWriter:
+    """Writes files one by one; one that cannot be written is noted, not fatal.
+
+    A folder in the way of one figure, or a full disk, costs that file (and
+    the message names it) while the others are still tried.  Picklable, so
+    a worker process can bring back what it wrote.
+
+    Attributes
+    ----------
+    written : list of Path
+    problems : list of str
+        ``"cannot write PATH: reason"``, one per file that failed.
+    """
+
+    def __init__(self):
+        self.written, self.problems = [], []
+
+    def __call__(self, path, write):
+        """Call ``write(path)``; return True if it wrote `path`."""
+        try:
+            write(path)
+        except (OSError, ValueError, ArithmeticError, RuntimeError) as err:
+            # A full disk, a folder in the way, or a figure that the
+            # renderer cannot draw: this file is lost, the run goes on.
+            self.problems.append(f"cannot write {path}: {failure_reason(err)}")
+            return False
+        self.written.append(Path(path))
+        return True
+
+    def extend(self, other):
+        """Take over what another writer (e.g. a worker's) wrote and missed."""
+        self.written += other.written
+        self.problems += other.problems
+
+
+class OutputRun:
+    """One run's hold on its output folder, from its first file to its record.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder.
+    scenario : Scenario
+        What the run simulates; recorded as ``"scenario"``.
+    laws : list of str
+        How the record names the laws, so that ``--model run.json`` finds
+        them again (:func:`twolink_ctl.cli.common.law_specs`).
+    command : list of str
+        The command line, as words.
+    details : callable, optional
+        ``details(files, status) -> dict``: the command's own keys of the
+        record (``files`` is the sorted list of file names written).  By
+        default ``{"files": files}``.
+
+    Attributes
+    ----------
+    path : Path
+    writer : FileWriter
+        What was written, and what failed.
+    notes : list of str
+        Things worth a warning (a stale lock taken over).
+    status : str or None
+        The run's status once the record is written.
+    """
+
+    def __init__(self, path, scenario, laws, command, details=None):
+        self.path = Path(path)
+        self.scenario, self.laws, self.command = scenario, list(laws), list(command)
+        self.details = details or (lambda names, status: {"files": names})
+        self.writer = FileWriter()
+        self.notes = []
+        self.outcomes = {}
+        self.status = None
+        self.token = None
+        self._created = []
+        self._lock = None
+        self._since = None
+        self._token_context = None
+
+    # -- the folder -------------------------------------------------------------
+
+    def __enter__(self):
+        try:
+            with signals_deferred():   # a lock taken is a lock released
+                try:
+                    self._make_folder()
+                    self._probe()
+                    self.token = files.new_run_token()
+                    self._acquire_lock()
+                except BaseException:
+                    self._remove_created_folders()
+                    raise
+                self._token_context = files.run_token(self.token)
+                self._token_context.__enter__()
+        except KeyboardInterrupt as stop:
+            # A signal that came while the folder was being taken: give it back.
+            if self._token_context is not None:
+                self.__exit__(type(stop), stop, stop.__traceback__)
+            raise
+        return self
+
+    def _make_folder(self):
+        if self.path.exists() and not self.path.is_dir():
+            raise UsageError(f"output folder {str(self.path)!r} is a file, not a folder")
+        missing = []
+        for folder in (self.path, *self.path.parents):
+            if folder.exists():
+                break
+            missing.append(folder)
+        try:
+            for folder in reversed(missing):
+                folder.mkdir()
+                self._created.append(folder)
+        except FileExistsError:
+            if not self.path.is_dir():
+                raise UsageError(f"output folder {str(self.path)!r} is a file, "
+                                 "not a folder") from None
+        except OSError as err:
+            raise self._unwritable(err) from None
+
+    def _probe(self):
+        # A nameless file with a little data in it: a folder we may not
+        # write to, or a disk that is already full, is found before the run.
+        try:
+            with tempfile.TemporaryFile(dir=self.path) as probe:
+                probe.write(b"\0" * _PROBE_BYTES)
+                probe.flush()
+                os.fsync(probe.fileno())
+        except OSError as err:
+            raise self._unwritable(err) from None
+
+    def _unwritable(self, err):
+        return UsageError(f"cannot write to output folder {str(self.path)!r}: "
+                          f"{err.strerror or err}")
+
+    def _remove_created_folders(self):
+        for folder in reversed(self._created):
+            with contextlib.suppress(OSError):
+                folder.rmdir()   # only if empty: nothing of anyone else's goes
+        self._created = []
+
+    # -- the lock ---------------------------------------------------------------
+
+    def _acquire_lock(self):
+        if fcntl is None:
+            return
+        lock_path = self.path / LOCK_NAME
+        while True:
+            try:
+                fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as err:
+                raise self._unwritable(err) from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _read_lock(fd)
+                os.close(fd)
+                raise UsageError(_busy_message(self.path, holder)) from None
+            except OSError as err:
+                os.close(fd)
+                if err.errno in (errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL):
+                    self.notes.append(f"cannot lock output folder {self.path} "
+                                      f"({err.strerror}); another run could write into it")
+                    return
+                raise self._unwritable(err) from None
+            # The run before may have removed the file between our open and
+            # our lock: then we hold a lock on nothing, and try again.
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(lock_path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        self._lock = fd
+        self._take_over(_read_lock(fd))
+        record = json.dumps({"pid": os.getpid(), "token": self.token,
+                             "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                             "command": self.command})
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, record.encode() + b"\n", 0)
+            # The file system's own clock: what is modified after this, in a
+            # folder that only this run may write, is this run's.
+            self._since = os.fstat(fd).st_mtime_ns
+        except OSError as err:
+            self._release_lock()
+            raise self._unwritable(err) from None
+
+    def _take_over(self, stale):
+        """Remove the temporary files of a killed run that left its lock behind."""
+        token = stale.get("token") if isinstance(stale, dict) else None
+        if not isinstance(token, str):
+            return
+        try:
+            removed = files.remove_temporaries(self.path, token)
+        except ValueError:
+            removed = []
+        who = f"process {stale.get('pid')}" if stale.get("pid") else "a run"
+        self.notes.append(
+            f"output folder {self.path} was left locked by {who}, which is gone; "
+            f"taking it over" + (f" (removed its {len(removed)} temporary "
+                                 f"file{'s' if len(removed) != 1 else ''})" if removed else ""))
+
+    def _release_lock(self):
+        if self._lock is None:
+            return
+        # Remove the file while still holding the lock; a run that opened
+        # it meanwhile sees that it is gone (the inode check) and retries.
+        with contextlib.suppress(OSError):
+            os.unlink(self.path / LOCK_NAME)
+        os.close(self._lock)
+        self._lock = None
+
+    # -- files and outcomes -------------------------------------------------------
+
+    def write(self, path, write):
+        """Write one file with ``write(path)``; False (and a problem noted) if it failed."""
+        return self.writer(path, write)
+
+    def outcome(self, law, status, reason=None):
+        """Note how the run of `law` (its name) ended: one of :data:`OUTCOMES`."""
+        if status not in OUTCOMES:
+            raise ValueError(f"unknown outcome {status!r}")
+        self.outcomes[law] = {"status": status, "reason": reason}
+
+    def run_status(self, ending=None):
+        """``"ok"``, ``"diverged"``, ``"failed"`` or ``"interrupted"``, as things stand.
+
+        `ending` is the exception that ended the command early, if any.
+        """
+        ends = {entry["status"] for entry in self.outcomes.values()}
+        if ending is not None:
+            return "interrupted" if isinstance(ending, KeyboardInterrupt) else "failed"
+        if ends & {"failed", "stopped"} or self.writer.problems:
+            return "failed"
+        return "diverged" if "diverged" in ends else "ok"
+
+    # -- the end ----------------------------------------------------------------
+
+    def finish(self):
+        """Write ``run.json`` (atomically) and return the run's status.
+
+        If the record itself cannot be written, that is one more problem
+        (in :attr:`writer`), the status returned is ``"failed"``, and the
+        file on disk is still the previous record.
+        """
+        with signals_deferred():
+            return self._write_record()
+
+    def _write_record(self, ending=None):
+        status = self.run_status(ending)
+        path = self.path / RECORD_NAME
+        names = sorted({p.name for p in self.writer.written} | {RECORD_NAME})
+        record = {"scenario": self.scenario.to_dict(), "laws": self.laws,
+                  "versions": versions(), "command": self.command, "status": status}
+        if self.outcomes:
+            record["outcomes"] = self.outcomes
+        record.update(self.details(names, status))
+
+        def dump(target):
+            text = json.dumps(_json_safe(record), indent=2, allow_nan=False)
+            with files.atomic_writer(target) as stream:
+                stream.write(text + "\n")
+
+        self.status = status if self.writer(path, dump) else "failed"
+        return self.status
+
+    def _adopt_unreported_files(self):
+        """Count in the files this run wrote but never heard of.
+
+        A worker stopped by a signal may have written files whose news never
+        came back; the lock says no other run wrote into the folder since
+        it was taken, so every file modified since then is this run's.
+        """
+        if self._since is None:
+            return
+        known = {Path(p).name for p in self.writer.written}
+        try:
+            entries = list(os.scandir(self.path))
+        except OSError:
+            return
+        for entry in entries:
+            name = entry.name
+            if name in known or name == LOCK_NAME or name.startswith(".") \
+                    or name == RECORD_NAME:
+                continue
+            try:
+                if entry.is_file(follow_symlinks=False) and \
+                        entry.stat(follow_symlinks=False).st_mtime_ns >= self._since:
+                    self.writer.written.append(self.path / name)
+            except OSError:
+                continue
+
+    @property
+    def has_something_to_say(self):
+        """True once a file was written or tried, or a law has an outcome."""
+        return bool(self.writer.written or self.writer.problems or self.outcomes)
+
+    def __exit__(self, kind, error, traceback):
+        usage = isinstance(error, (UsageError, ParameterError))
+        with signals_deferred():
+            try:
+                if self.status is None and error is not None and not usage:
+                    self._adopt_unreported_files()
+                    if self.has_something_to_say:
+                        self._write_record(ending=error)
+            finally:
+                self._token_context.__exit__(None, None, None)
+                files.remove_temporaries(self.path, self.token)
+                self._release_lock()
+                if usage:
+                    self._remove_created_folders()
+        return False
+
+
+def _json_safe(value):
+    """`value` with infinite and missing numbers as the strings "inf", "-inf", "nan".
+
+    The convention of the analysis reports: the record stays valid JSON
+    (``allow_nan=False``) whatever a diverged run measured.
+    """
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, dict):
+        return {key: _json_safe(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(item) for item in value]
+    return value
+
+
+def _read_lock(fd):
+    """What the lock file's holder wrote about itself ({} if nothing)."""
+    try:
+        text = os.pread(fd, 4096, 0).decode("utf-8", "replace")
+        data = json.loads(text) if text.strip() else {}
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _busy_message(path, holder):
+    who = f"process {holder['pid']}" if holder.get("pid") else "another process"
+    since = f" since {holder['started']}" if holder.get("started") else ""
+    return (f"output folder {str(path)!r} is in use by another run ({who}{since}); "
+            "wait for it to finish or choose another --out")
+

@@ -1,0 +1,519 @@
+"""``python -m twolink_ctl.simulate``: simulate laws, print a table, write files.
+
+Simulates the closed loop of each law asked for (by default every
+registered law) on a scenario, prints a summary table, and writes into a
+folder: per law the CSV of the run, the original MATLAB solution's seven
+figures (corrected), a one-page summary and, with ``--animate``, a GIF of
+the arm; with several laws their errors compared, as a figure and a table;
+and ``run.json``, which reruns the lot.  Also installed as
+``twolink-simulate``.  Run it with ``--help`` for the options; exit
+statuses are those of :mod:`twolink_ctl.cli.stop`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import dataclasses
+import os
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import simulation
+from ..errors import SimulationError
+from ..files import atomic_writer
+from ..laws import get_law
+from . import common
+from .common import Column, Table, format_number
+from .workers import default_jobs, results_in_order
+
+__all__ = ["build_parser", "main", "COMPARISON_COLUMNS", "comparison_rows",
+           "write_comparison_csv", "summary_table", "run_law", "LawOutcome"]
+
+#: Columns of ``comparison.csv``, one row per law (errors [rad], torques
+#: [N m], wall time [s]).
+COMPARISON_COLUMNS = (
+    "law", "max_error", "max_error_last_half", "rms_error", "final_error",
+    "peak_torque1", "peak_torque2", "method", "rtol", "atol", "nfev",
+    "wall_time", "diverged_at",
+)
+
+_DESCRIPTION = """\
+Simulate the two-link planar elbow arm under computed-torque control
+(Lewis, Abdallah & Dawson, Control of Robot Manipulators, Example 3.4-1):
+print a summary table, and write CSV files and figures into a folder.
+A run.json in that folder records the run, so that it can be repeated."""
+
+_EXAMPLES = """\
+examples:
+  python -m twolink_ctl.simulate
+      every law on Lewis Example 3.4-1; figures and CSV files in results/
+  python -m twolink_ctl.simulate --law pid --ki 2500 --animate
+      an integral gain above Kp*Kv = 2000: a warning, then the arm winds up
+      until the run stops at t = 9.17 s (exit status 1), and a GIF of it
+  python -m twolink_ctl.simulate --law ct --matlab-ode23 --format pdf --out ode23
+      law 1 with the original MATLAB solution's ode23 settings, figures as PDF
+  python -m twolink_ctl.simulate --law my_law.py:law --trajectory circle
+      a law of your own (a twolink_ctl.Law named law in my_law.py), the tool
+      running round a circle
+  python -m twolink_ctl.simulate --model results/run.json --out rerun
+      the run recorded in results/run.json again (same scenario and laws)
+
+files written into DIR, for each law LAW (ct, ct-gravity, pd-gravity, pid, pd, ...):
+  LAW.csv                 t, q1, q2, dq1, dq2, q1d, q2d, e1, e2, tau1, tau2
+                          (pid adds eps1, eps2); SI units: s, rad, rad/s, N m
+  LAW_angles, LAW_velocities, LAW_phase, LAW_tool_desired, LAW_tool_path,
+  LAW_torques, LAW_errors
+                          the original MATLAB solution's seven figures, in --format
+  LAW_summary             one page: angles, error, torques, tool path
+  LAW_arm.gif             the arm moving (with --animate)
+with several laws also comparison_errors (figure) and comparison.csv (the
+table), and always run.json (scenario, laws, versions, command line, and
+status: ok, diverged, failed or interrupted; give it to --model to rerun).
+Other files in DIR are left alone; one run at a time may write into DIR.
+
+summary table, one row per law: the largest tracking error |e| [rad] after
+the transient (over the second half of the run), the RMS and the final
+error [rad], the peak torque of each joint [N m], the solver, its number of
+right-hand side evaluations and its wall time [s].  A run that takes longer
+than a second shows a progress bar on the terminal.
+
+exit status: 0 success; 1 a run diverged, failed or used up --max-steps
+(what was computed is still written); 2 bad usage or input (nothing
+written); 130 interrupted (Ctrl-C), 143 terminated (SIGTERM), 129 hung up
+(SIGHUP): workers stopped, temporary files removed, run.json says so.
+"""
+
+
+def build_parser(prog=None):
+    """The argument parser of the command line."""
+    parser = argparse.ArgumentParser(
+        prog=prog or common.program_name("twolink-simulate", "twolink_ctl.simulate"),
+        usage="%(prog)s [--law LAW] [options]",
+        description=_DESCRIPTION,
+        epilog=_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    common.add_law_argument(parser)
+    common.add_scenario_arguments(parser)
+    output = common.add_output_arguments(
+        parser, "results", figures_help="no figures: only the CSV files, run.json "
+                                        "and, with --animate, the GIF")
+    output.add_argument("--log-errors", action="store_true",
+                        help="tracking errors as |e| [rad] on a log scale, in "
+                             "LAW_errors and comparison_errors")
+    output.add_argument("--animate", action="store_true",
+                        help="also write LAW_arm.gif, the arm moving "
+                             "(10 frames per simulated second, about 3 s of "
+                             "rendering per 10 s run)")
+    output.add_argument("--show", action="store_true",
+                        help="open the figures in windows at the end "
+                             "(default: only write them)")
+    output.add_argument("--jobs", "-j", type=common.bounded_whole_argument(1, 256),
+                        metavar="N",
+                        help="laws simulated at the same time, in N processes "
+                             "(default: one per CPU; 1: one after another)")
+    return parser
+
+
+# -- the summary table ------------------------------------------------------------
+
+def _metric(key, index=None):
+    def cell(result):
+        value = result.metrics()[key]
+        return format_number(value if index is None else value[index])
+    return cell
+
+
+#: The summary table: what a student reads first is the error after the
+#: transient; the whole run's max |e| is the initial error, and is left
+#: to comparison.csv.
+_COLUMNS = (
+    Column("law", "", 10, lambda r: r.law.name, left=True),
+    Column("max |e|", "2nd half", 9, _metric("max_error_last_half")),
+    Column("RMS e", "[rad]", 9, _metric("rms_error")),
+    Column("final|e|", "[rad]", 9, _metric("final_error")),
+    Column("|tau1|", "[N m]", 9, _metric("peak_torque", 0)),
+    Column("|tau2|", "[N m]", 9, _metric("peak_torque", 1)),
+    Column("solver", "", 6, lambda r: r.scenario.method),
+    Column("RHS", "calls", 7, lambda r: str(r.nfev)),
+    Column("wall", "[s]", 6, lambda r: f"{r.wall_time:.2f}"),
+)
+
+
+def summary_table(laws=()):
+    """The summary :class:`~twolink_ctl.cli.console.Table`, one row per result.
+
+    The first column is as wide as the longest name among `laws`.
+    """
+    width = max([_COLUMNS[0].width] + [len(law.name) for law in laws])
+    return Table([dataclasses.replace(_COLUMNS[0], width=width), *_COLUMNS[1:]])
+
+
+def _row(table, result):
+    line = table.row(result)
+    if result.status == "diverged":
+        line += f"  diverged at t = {result.diverged_at:.3g} s"
+    elif result.status == "stopped":
+        line += f"  stopped at t = {result.t[-1]:.3g} s (--max-steps)"
+    return line
+
+
+def torque_limit_line(result):
+    """How hard the torque limit bit, in one line (None without a limit).
+
+    The table's torques are the applied ones; this adds the commanded peak
+    and the share of the run each joint spent at its limit.
+    """
+    if result.tau_cmd is None:
+        return None
+    limits = result.scenario.tau_max
+    cut = np.abs(result.tau_cmd) > np.asarray(limits)[:, None]
+    peaks = np.abs(result.tau_cmd).max(axis=1)
+    joints = "; ".join(
+        f"joint {j + 1}: limit {format_number(limits[j])} N m, commanded up to "
+        f"{format_number(peaks[j])}, limited {100 * cut[j].mean():.0f} % of the time"
+        for j in range(2))
+    return f"  {result.law.name} torque limit ({joints})"
+
+
+def comparison_rows(results):
+    """``comparison.csv`` as a list of dicts, one per law."""
+    rows = []
+    for result in results:
+        m = result.metrics()
+        rows.append({
+            "law": result.law.name, "max_error": m["max_error"],
+            "max_error_last_half": m["max_error_last_half"],
+            "rms_error": m["rms_error"], "final_error": m["final_error"],
+            "peak_torque1": m["peak_torque"][0], "peak_torque2": m["peak_torque"][1],
+            "method": result.scenario.method, "rtol": result.scenario.rtol,
+            "atol": result.scenario.atol, "nfev": result.nfev,
+            "wall_time": round(result.wall_time, 4),
+            "diverged_at": "" if result.diverged_at is None else result.diverged_at,
+        })
+    return rows
+
+
+def write_comparison_csv(results, path):
+    """Write the summary of `results` to `path` (atomically)."""
+    with atomic_writer(path, newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=COMPARISON_COLUMNS)
+        writer.writeheader()
+        writer.writerows(comparison_rows(results))
+    return Path(path)
+
+
+# -- one law ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class FileOptions:
+    """What to write for each law (picklable, for the workers)."""
+
+    format: str = "png"
+    plots: bool = True
+    log_errors: bool = False
+    animate: bool = False
+    keep_open: bool = False   # --show: figures stay open in this process
+
+    @classmethod
+    def from_args(cls, args):
+        return cls(args.format, not args.no_plots, args.log_errors, args.animate,
+                   args.show)
+
+
+@dataclass
+class LawOutcome:
+    """What the work on one law produced (picklable: it may come from a worker).
+
+    Attributes
+    ----------
+    result : SimulationResult or None
+        None if the simulation failed (see `error`).
+    error : str or None
+        One-line message of a failed simulation.
+    writer : FileWriter
+        The files written for this law, and those that could not be.
+    solver_notes : list of str
+        The solver's warnings, one line each.
+    """
+
+    result: object = None
+    error: str | None = None
+    writer: common.FileWriter = field(default_factory=common.FileWriter)
+    solver_notes: list = field(default_factory=list)
+
+
+def _save_figure(writer, make, path, options):
+    """Draw ``make()`` and write it to `path` through `writer` (a failure is noted)."""
+    from .. import plotting
+
+    writer(path, lambda target: plotting.save_figure(make(), target, format=options.format))
+
+
+def _write_law_files(result, out, options, writer):
+    """Every file of one law's run, through `writer`."""
+    name = result.law.name
+    writer(out / f"{name}.csv", result.to_csv)
+    if options.plots:
+        from .. import plotting
+
+        for suffix, figure in plotting.FIGURES.items():
+            log = {"log": True} if suffix == "errors" and options.log_errors else {}
+            _save_figure(writer, lambda figure=figure, log=log: figure(result, **log),
+                         out / f"{name}_{suffix}.{options.format}", options)
+    if options.animate:
+        from ..plotting import save_arm_gif
+
+        writer(out / f"{name}_arm.gif", lambda path: save_arm_gif(result, path))
+
+
+def run_law(law, scenario, out, options, progress=None):
+    """Simulate `law` on `scenario` and write its files into `out`.
+
+    The work of one law, in this process or in a worker.  `law` is a
+    :class:`~twolink_ctl.Law` or, in a worker, how to find it
+    (:func:`~twolink_ctl.cli.common.law_spec`); the result then comes back
+    without it, for the caller to attach its own.  A failed simulation is
+    reported in the outcome, not raised.
+    """
+    outcome = LawOutcome()
+    law_object = get_law(law)
+    with warnings.catch_warnings(record=True) as caught:
+        # A student's terminal gets one-line messages, not Python warnings
+        # with file names; the solver's own advice is kept.
+        warnings.simplefilter("always")
+        try:
+            result = simulation.simulate(law_object, scenario, progress=progress)
+        except SimulationError as err:
+            outcome.error = str(err)
+        except Exception as err:  # noqa: BLE001 - e.g. a bug in a law of one's own
+            outcome.error = (f"law {law_object.name}: the simulation failed: "
+                             f"{common.describe_exception(err)}")
+        else:
+            if len(result.t) == 0:
+                outcome.error = (f"law {law_object.name} diverged at t = 0 s, before "
+                                 "the first sample: nothing to write")
+            else:
+                with _figures_for(options):
+                    _write_law_files(result, Path(out), options, outcome.writer)
+                outcome.result = result if not isinstance(law, str) else \
+                    dataclasses.replace(result, law=None)
+    outcome.solver_notes = solver_notes(caught)
+    return outcome
+
+
+def _figures_for(options):
+    """pyplot's figures for ``--show`` (``plt.show()`` opens them), else plain ones."""
+    from .. import plotting
+
+    return plotting.pyplot_figures() if options.keep_open else contextlib.nullcontext()
+
+
+def solver_notes(caught):
+    """scipy's warnings among `caught` (e.g. a tolerance raised), one line each."""
+    notes = []
+    for warning in caught:
+        text = str(warning.message).strip().splitlines()
+        if text and "scipy" in str(warning.filename) and text[0] not in notes:
+            notes.append(text[0])
+    return notes
+
+
+# -- the command ----------------------------------------------------------------------
+
+def _use_backend(show):
+    """Choose the matplotlib backend before pyplot is imported.
+
+    Headless (Agg) unless windows were asked for.  Returns True if figures
+    cannot be shown in windows.
+    """
+    import matplotlib
+
+    if not show:
+        matplotlib.use("Agg")
+        return True
+    import matplotlib.pyplot as plt
+
+    plt.rcParams["figure.max_open_warning"] = 0
+    return plt.get_backend().lower() in _FILE_ONLY_BACKENDS
+
+
+_FILE_ONLY_BACKENDS = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
+
+
+def _gains_text(scenario, laws):
+    """``Kp = 100, Kv = 20, Ki = 500 (pid)``: the gains the laws use, only those."""
+    parts = []
+    for name in dict.fromkeys(g for law in laws for g in law.gain_names):
+        users = [law.name for law in laws if name in law.gain_names]
+        part = f"{name.capitalize()} = {format_number(getattr(scenario, name))}"
+        parts.append(part if len(users) == len(laws) else f"{part} ({', '.join(users)})")
+    return ", ".join(parts)
+
+
+def _describe(scenario, args, laws):
+    """Two lines: what is simulated, and where the results go."""
+    source = args.model or "built-in Lewis Example 3.4-1"
+    names = ", ".join(law.name for law in laws)
+    return (f"scenario: {source}; {_gains_text(scenario, laws)}; "
+            f"tf = {format_number(scenario.tf)} s, {scenario.samples} samples; "
+            f"reference: {scenario.trajectory.description}\n"
+            f"solver: {scenario.method}, rtol {scenario.rtol:g}, atol {scenario.atol:g}; "
+            f"law{'s' if len(laws) > 1 else ''} {names}; results in "
+            f"{os.path.join(str(args.out), '')}")
+
+
+def _progress(console, laws):
+    def show(fractions):
+        done = sum(f >= 1.0 for f in fractions)
+        if len(laws) == 1:
+            label = f"law {laws[0].name}"
+        else:
+            running = [law.name for law, f in zip(laws, fractions) if 0 < f < 1]
+            label = f"{done} of {len(laws)} laws done" + \
+                (f"; running {', '.join(running)}" if running else "")
+        console.progress.update(sum(fractions) / len(fractions), label)
+    return show
+
+
+def _check_options(args):
+    common.check_output_arguments(args)
+    if args.show and args.no_plots:
+        raise common.UsageError("--show needs the figures; do not combine it with "
+                                "--no-plots")
+
+
+def _report(console, out, table, law, outcome):
+    """Print one law's outcome and note it in the run; return its result or None."""
+    for note in outcome.solver_notes:
+        console.warn(f"law {law.name}: solver: {note}")
+    out.writer.extend(outcome.writer)
+    if outcome.result is None:
+        console.error(outcome.error)
+        out.outcome(law.name, "failed", outcome.error)
+        return None
+    result = outcome.result
+    if result.law is not law:
+        result = dataclasses.replace(result, law=law)
+    console.say(_row(table, result))
+    limit = torque_limit_line(result)
+    if limit:
+        console.say(limit)
+    for problem in outcome.writer.problems:
+        console.error(f"law {law.name}: {problem}")
+    if result.status == "diverged":
+        console.error(f"law {law.name} diverged at t = {result.diverged_at:.4g} s "
+                      f"({result.divergence_reason}); the run up to then is in "
+                      f"{out.path}{os.sep}")
+    elif result.status == "stopped":
+        console.error(f"law {law.name} stopped at t = {result.t[-1]:.4g} s: "
+                      f"{result.stop_reason}; the run up to then is in {out.path}{os.sep}")
+    status = "failed" if outcome.writer.problems else result.status
+    out.outcome(law.name, status, result.stop_reason)
+    return result
+
+
+def run_command(args, parser, argv):
+    """The body of the command: check, simulate, print, write.
+
+    Every check of the input happens before the output folder is taken,
+    so a usage error writes nothing.
+    """
+    console = common.Console(parser.prog, args.quiet)
+    _check_options(args)
+    scenario = common.scenario_from_args(args)
+    recorded = common.recorded_laws(args.model) if args.model and not args.law else None
+    laws, notes = common.laws_from_args(args, recorded)
+    common.check_laws_fit(laws, scenario)
+    for note in notes:
+        console.warn(note)
+    for law in laws:
+        for note in common.stability_warnings(law, scenario):
+            console.warn(note)
+    options = FileOptions.from_args(args)
+    results = []
+
+    def details(names, status):
+        return {"results": comparison_rows(results),
+                "failed": sorted(name for name, entry in out.outcomes.items()
+                                 if entry["status"] in ("failed", "stopped")),
+                "files": names}
+
+    with common.OutputRun(args.out, scenario, common.law_specs(laws),
+                          common.command_line(parser, argv), details) as out:
+        for note in out.notes:
+            console.warn(note)
+        draws = options.plots or options.animate
+        headless = _use_backend(args.show) if draws else True
+        # Windows (--show) belong to this process: then one law after another.
+        jobs = 1 if args.show else (args.jobs or default_jobs())
+        parallel = jobs > 1 and len(laws) > 1
+        tasks = [(common.law_spec(law) if parallel else law, common.scenario_for(law, scenario),
+                  out.path, options) for law in laws]
+
+        started = time.perf_counter()
+        console.say(_describe(scenario, args, laws))
+        table = summary_table(laws)
+        console.say(table.header())
+        console.progress.restart()
+        with results_in_order(run_law, tasks, jobs, draws=draws,
+                              progress=_progress(console, laws)) as outcomes:
+            for law, outcome in zip(laws, outcomes):
+                result = _report(console, out, table, law, outcome)
+                if result is not None:
+                    results.append(result)
+        console.progress.clear()
+        before = len(out.writer.problems)
+        if len(laws) > 1 and results:
+            _write_comparison(results, out, options)
+        status = out.finish()
+        for problem in out.writer.problems[before:]:
+            console.error(problem)
+    files = len(out.writer.written)
+    console.say(f"wrote {files} file{'s' if files != 1 else ''} to {out.path}{os.sep} in "
+                f"{time.perf_counter() - started:.1f} s")
+    if args.show and not args.no_plots:
+        if headless:
+            console.warn("--show: no interactive display here; the figures are "
+                         "only written")
+        else:
+            import matplotlib.pyplot as plt
+
+            plt.show()
+    return common.exit_status(status)
+
+
+def _write_comparison(results, out, options):
+    out.write(out.path / "comparison.csv", lambda path: write_comparison_csv(results, path))
+    if options.plots:
+        from .. import plotting
+
+        def make():
+            return plotting.comparison_errors_figure(results, log=options.log_errors or None)
+
+        with _figures_for(options):
+            _save_figure(out.writer, make, out.path / f"comparison_errors.{options.format}",
+                         options)
+
+
+def main(argv=None):
+    """Run the command line with `argv` (default ``sys.argv[1:]``).
+
+    Returns the exit status (see :mod:`twolink_ctl.cli.stop`) instead of
+    raising :class:`SystemExit`, so it can be called from Python and tests.
+    """
+    parser = build_parser()
+    with warnings.catch_warnings():
+        # NumPy's and matplotlib's warnings are not for a student's
+        # terminal; the solver's advice is reported by run_law.
+        warnings.simplefilter("ignore")
+        return common.run(parser, lambda args: run_command(args, parser, argv), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

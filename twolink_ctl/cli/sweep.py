@@ -1,0 +1,577 @@
+"""``python -m twolink_ctl.sweep``: one law over a grid of parameters.
+
+Runs :func:`twolink_ctl.sweep` over the values given on the command line
+(``--ki 0:2500:26``: 26 values from 0 to 2500; ``--m2 1,1.5,2``: a list)
+and writes into a folder ``sweep.csv`` (one row per point), a figure of a
+metric against the swept parameter, and ``run.json``.  The points run in
+worker processes on this machine, or on a Dask cluster (``--dask
+ADDRESS``).  Also installed as ``twolink-sweep``; ``--help`` for the
+options; exit statuses are those of :mod:`twolink_ctl.cli.stop`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import contextlib
+import logging
+import math
+import os
+import sys
+import time
+import warnings
+
+import numpy as np
+
+from .. import sweeps
+from ..errors import SimulationError
+from ..laws import get_law
+from . import common
+from .common import Column, Table, format_number
+from .workers import default_jobs
+
+__all__ = ["build_parser", "main", "parse_values", "sweep_figure", "DEFAULT_METRIC",
+           "METRICS", "FILES"]
+
+#: The figure's metric by default: the steady tracking error.
+DEFAULT_METRIC = "max_error_last_half"
+
+#: Columns that can be drawn, with their axis labels.
+METRICS = {
+    "max_error": "max |e| over the run [rad]",
+    "max_error_last_half": "steady error: max |e| over the second half [rad]",
+    "rms_error": "RMS tracking error [rad]",
+    "final_error": "final |e| [rad]",
+    "peak_torque1": "peak |tau1| [N m]",
+    "peak_torque2": "peak |tau2| [N m]",
+    "nfev": "right-hand-side calls",
+    "wall_time": "wall time per point [s]",
+    "max_real_part": "worst real part of the poles at rest [1/s]",
+    "min_damping": "smallest damping ratio at rest",
+    "ki_limit": "Ki limit of the loop at rest [1/s^3]",
+}
+_NEEDS_ANALYSIS = ("max_real_part", "min_damping", "ki_limit")
+
+#: Files written into the output folder (the figure in ``--format``).
+FILES = ("sweep.csv", "sweep.FORMAT", "run.json")
+
+#: Rows printed as a table; a longer sweep prints its summary only.
+_TABLE_ROWS = 40
+
+_UNITS = {"kp": "1/s^2", "kv": "1/s", "ki": "1/s^3", "g": "m/s^2"}
+
+_DESCRIPTION = """\
+Sweep one control law of the two-link arm (Lewis, Abdallah & Dawson,
+Example 3.4-1) over a grid of gains and arm parameters: every combination
+of the values given is simulated, in parallel, and the results are written
+into a folder as a table (sweep.csv) and a figure."""
+
+_EXAMPLES = """\
+values of a swept parameter:
+  START:STOP:COUNT     COUNT values from START to STOP, both included (like
+                       numpy.linspace): --ki 0:2500:26 is 0, 100, ..., 2500
+  A,B,C                a list: --m2 1,1.5,2
+  A                    one value
+several parameters sweep every combination (the first given is the figure's
+x axis, each combination of the others a line of its own).
+
+examples:
+  python -m twolink_ctl.sweep --law pid --ki 0:2500:26 --out results/sweep
+      the steady error of PID against Ki; past Ki = Kp*Kv = 2000 the runs
+      diverge (marked in the figure)
+  python -m twolink_ctl.sweep --law ct --model-m2 0.5:1.5:11 --tf 5
+      computed torque with a wrong belief about the second mass
+  python -m twolink_ctl.sweep --law pid --ki 0:1500:16 --kp 100,200 --analyze
+      also the poles at rest and the Ki limit of each point
+  python -m twolink_ctl.sweep --law pid --ki 0:2500:26 --dask tcp://HOST:8786
+      the same sweep on the workers of a Dask scheduler
+
+files written into DIR:
+  sweep.csv     one row per point: the swept parameters, max_error,
+                max_error_last_half, rms_error, final_error [rad],
+                peak_torque1, peak_torque2 [N m], diverged, status (ok,
+                diverged, stopped, failed), diverged_at [s], nfev, (with
+                --analyze max_real_part [1/s], min_damping, ki_limit
+                [1/s^3]), wall_time [s], reason
+  sweep.FORMAT  --metric against the swept parameter, diverged points marked
+  run.json      the scenario, the law, the grid, versions, the command, status
+Other files in DIR are left alone; one run at a time may write into DIR.
+
+exit status: 0 the sweep ran (points that diverged are results: marked in
+the table and the figure); 1 a point failed or used up --max-steps, or a
+file could not be written; 2 bad usage or input (nothing written); 130
+interrupted (Ctrl-C), 143 terminated (SIGTERM), 129 hung up (SIGHUP):
+workers stopped, temporary files removed, run.json says so.
+"""
+
+
+# -- the values of a parameter -----------------------------------------------------
+
+def parse_values(text):
+    """The values of one swept parameter: ``START:STOP:COUNT``, ``A,B,C`` or ``A``.
+
+    Raises :class:`argparse.ArgumentTypeError` (one line) for anything else,
+    an empty range or list included.
+
+    Examples
+    --------
+    >>> parse_values("0:2500:6")
+    (0.0, 500.0, 1000.0, 1500.0, 2000.0, 2500.0)
+    >>> parse_values("100,200,500")
+    (100.0, 200.0, 500.0)
+    """
+    text = str(text).strip()
+    if not text:
+        raise argparse.ArgumentTypeError("no values (an empty range): give START:STOP:COUNT, "
+                                         "a list A,B,C or one value")
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise argparse.ArgumentTypeError(f"a range is START:STOP:COUNT, got {text!r}")
+        start, stop = (_number(part, text) for part in parts[:2])
+        try:
+            count = int(parts[2])
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"the COUNT of START:STOP:COUNT is a whole number, got {parts[2]!r}") from None
+        if count < 1:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is an empty range: COUNT must be at least 1")
+        if count > sweeps.MAX_POINTS:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: COUNT must be at most {sweeps.MAX_POINTS:,}".replace(",", " "))
+        return tuple(float(v) for v in np.linspace(start, stop, count))
+    items = text.split(",")
+    if any(not item.strip() for item in items):
+        raise argparse.ArgumentTypeError(f"an empty entry in the list {text!r}")
+    return tuple(_number(item, text) for item in items)
+
+
+def _number(part, text):
+    try:
+        value = float(part)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {part.strip()!r} in {text!r}") \
+            from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {part.strip()!r} in {text!r}")
+    return value
+
+
+def _flag(name):
+    return "--" + name.replace("_", "-")
+
+
+class _GridValues(argparse.Action):
+    """Collects each swept parameter into ``args.grid``, in command-line order."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        grid = dict(getattr(namespace, "grid", None) or {})
+        if self.dest in grid:
+            raise argparse.ArgumentError(self, "given twice; give all its values at once")
+        grid[self.dest] = values
+        namespace.grid = grid
+
+
+def _base(name):
+    return name[len("model_"):] if name.startswith("model_") else name
+
+
+def _unit(name):
+    base = _base(name)
+    return _UNITS.get(base, "kg" if base.startswith("m") or base == "payload" else "m")
+
+
+def _axis_label(name):
+    base = _base(name)
+    symbol = {"kp": "Kp", "kv": "Kv", "ki": "Ki"}.get(base, base)
+    return f"{'model ' if base != name else ''}{symbol} [{_unit(name)}]"
+
+
+def _help(name):
+    base = _base(name)
+    what = {"kp": "proportional gain Kp", "kv": "derivative gain Kv",
+            "ki": "integral gain Ki, laws with integral action"}.get(
+        base, f"the real arm's {base}")
+    if base != name:
+        what = f"the {base} the controller believes in"
+    return f"{what} [{_unit(name)}]"
+
+
+def _first_line(err):
+    lines = str(err).strip().splitlines()
+    return lines[0] if lines else type(err).__name__
+
+
+def _hyphenated(word):
+    word = str(word)
+    if not word.startswith("--model_"):
+        return word
+    flag, equals, value = word.partition("=")
+    return flag.replace("_", "-") + equals + value
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser that answers an unknown option with a suggestion.
+
+    The suggestions are the options this command adds itself (every swept
+    parameter among them), recorded as they are added.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.own_options = []
+
+    def parse_args(self, args=None, namespace=None):
+        from ..validation import suggest
+
+        # --model_m2 (the CSV's column name) is --model-m2.
+        args = [_hyphenated(word) for word in (sys.argv[1:] if args is None else args)]
+        parsed, extra = self.parse_known_args(args, namespace)
+        if extra:
+            word = extra[0].split("=")[0]
+            if word.startswith("-"):
+                self.error(f"unknown option {word}{suggest(word, self.own_options)}")
+            self.error(f"unexpected argument {extra[0]!r}")
+        return parsed
+
+
+# -- the parser ------------------------------------------------------------------------
+
+def build_parser(prog=None):
+    """The argument parser of the command line."""
+    parser = _Parser(
+        prog=prog or common.program_name("twolink-sweep", "twolink_ctl.sweep"),
+        usage="%(prog)s [--law LAW] --PARAMETER VALUES [...] [options]",
+        description=_DESCRIPTION, epilog=_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        # The scenario options' single --kp, --kv, --ki give way to the
+        # swept ones below, which take lists and ranges.
+        conflict_handler="resolve")
+    options = []
+
+    def own(group, *flags, **settings):
+        options.append(group.add_argument(*flags, **settings))
+
+    own(parser, "--law", default="pid", metavar="LAW",
+        help="the control law: a registered name or number, or FILE.py:NAME "
+             "(default: pid)")
+    common.add_scenario_arguments(parser)
+    swept = parser.add_argument_group(
+        "swept parameters (at least one; VALUES: START:STOP:COUNT, A,B,C or A)")
+    for name in sweeps.SWEEPABLE:
+        own(swept, _flag(name), dest=name, type=parse_values, action=_GridValues,
+            metavar="VALUES", default=argparse.SUPPRESS, help=_help(name))
+    runs = parser.add_argument_group("running")
+    own(runs, "--analyze", action="store_true",
+        help="also linearise each point at rest: the worst real part of the "
+             "poles, the smallest damping, and the Ki limit")
+    own(runs, "--jobs", "-j", type=common.bounded_whole_argument(1, 1024), metavar="N",
+        help="points run at the same time, in N processes (default: one per CPU; "
+             "1: one after another; with --dask: every worker)")
+    own(runs, "--dask", metavar="ADDRESS",
+        help="hand the sweep to the Dask scheduler at ADDRESS (e.g. "
+             "tcp://HOST:8786; needs pip install 'twolink_ctl[dask]')")
+    own(runs, "--dask-timeout", type=common.number_argument, default=10.0,
+        metavar="SECONDS", help="how long to try to reach the scheduler (default: 10 s)")
+    output = common.add_output_arguments(parser, os.path.join("results", "sweep"),
+                                         figures_help="no figure: only sweep.csv and run.json")
+    own(output, "--metric", default=DEFAULT_METRIC, metavar="NAME",
+        help=f"what the figure shows: {', '.join(METRICS)} (the last three need "
+             f"--analyze; default: {DEFAULT_METRIC})")
+    parser.own_options = [flag for action in options for flag in action.option_strings]
+    return parser
+
+
+# -- checks before anything is written ---------------------------------------------------
+
+def _grid(args):
+    grid = getattr(args, "grid", None)
+    if not grid:
+        raise common.UsageError(
+            "give at least one parameter to sweep, e.g. --ki 0:2500:26 (sweepable: "
+            + ", ".join(_flag(name) for name in sweeps.SWEEPABLE) + ")")
+    return grid
+
+
+def _check_metric(args):
+    from ..validation import suggest
+
+    if args.metric not in METRICS:
+        raise common.UsageError(f"--metric: unknown metric {args.metric!r}"
+                                f"{suggest(args.metric, METRICS)} (allowed: "
+                                f"{', '.join(METRICS)})")
+    if args.metric in _NEEDS_ANALYSIS and not args.analyze:
+        raise common.UsageError(f"--metric {args.metric} needs --analyze")
+
+
+def _check_dask_options(args):
+    if args.dask is None:
+        return
+    if not str(args.dask).strip():
+        raise common.UsageError("--dask needs the address of a scheduler (it was empty)")
+    if not args.dask_timeout > 0:
+        raise common.UsageError(f"--dask-timeout must be positive, got {args.dask_timeout:g}")
+
+
+def _dask_client(address, timeout):
+    """A client of the scheduler at `address`, or a one-line usage error."""
+    try:
+        import distributed
+    except ImportError:
+        raise common.UsageError("--dask needs dask.distributed, which is not installed: "
+                                "pip install 'twolink_ctl[dask]'") from None
+    # The cluster's own log lines (a lost connection, retries) are not for
+    # the terminal: what matters comes back as one line.  These are the
+    # loggers distributed gives levels and handlers of their own.
+    for name in ("distributed", "distributed.client", "distributed.gc"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    try:
+        return distributed.Client(address, timeout=timeout)
+    except (OSError, TimeoutError, ValueError, TypeError) as err:
+        raise common.UsageError(f"--dask {address}: no Dask scheduler answers there "
+                                f"({_first_line(err)})") from None
+
+
+# -- reporting ------------------------------------------------------------------------------
+
+def _statuses(result):
+    counts = collections.Counter(result.column("status").tolist())
+    return {status: counts[status] for status in ("ok", "diverged", "stopped", "failed")
+            if counts[status]}
+
+
+def _summary(result, metric):
+    counts = _statuses(result)
+    words = ", ".join(f"{n} {status}" for status, n in counts.items())
+    line = f"{len(result)} point{'s' if len(result) != 1 else ''}: {words}"
+    values = result.column(metric)
+    usable = np.isfinite(values) & ~result.column("diverged")
+    if usable.any() and metric != "wall_time":
+        best = int(np.nanargmin(np.where(usable, values, np.nan)))
+        at = ", ".join(f"{name} = {format_number(result.rows[best][name])}"
+                       for name in result.parameters)
+        line += f"; smallest {metric} {format_number(values[best])} at {at}"
+    return line
+
+
+def _table(result, metric):
+    columns = [Column(name, f"[{_unit(name)}]", 10, lambda row, n=name: format_number(row[n]))
+               for name in result.parameters]
+    unit = METRICS[metric].rpartition(" [")[2].rstrip("]") if "[" in METRICS[metric] else ""
+    columns += [Column(metric, f"[{unit}]" if unit else "", 12,
+                       lambda row: format_number(row[metric])),
+                Column("status", "", 9, lambda row: row["status"], left=True)]
+    return Table(columns)
+
+
+def _record(args, grid, where):
+    """``details`` for :class:`~twolink_ctl.cli.output.OutputRun`: the sweep's keys.
+
+    `where` is a dict the command fills in as it goes (``result``).
+    """
+    def details(names, status):
+        sweep = {"law": args.law, "grid": {name: list(values) for name, values in grid.items()},
+                 "points": math.prod(len(values) for values in grid.values()),
+                 "metric": args.metric, "analyze": bool(args.analyze),
+                 "backend": "dask" if args.dask else "loky" if where["jobs"] != 1
+                 else "sequential", "dask": args.dask,
+                 "jobs": where["jobs"]}
+        result = where.get("result")
+        if result is not None:
+            sweep.update(statuses=_statuses(result), wall_time=round(result.wall_time, 3))
+        return {"sweep": sweep, "files": names}
+    return details
+
+
+# -- the command -------------------------------------------------------------------------------
+
+def run_command(args, parser, argv):
+    """The body of the command: check, sweep, print, write.
+
+    Every check of the input happens before the output folder is taken,
+    so a usage error writes nothing.
+    """
+    console = common.Console(parser.prog, args.quiet)
+    common.check_output_arguments(args)
+    grid = _grid(args)
+    _check_metric(args)
+    _check_dask_options(args)
+    scenario = common.scenario_from_args(args)
+    law = get_law(args.law)
+    common.check_laws_fit([law], scenario)
+    sweeps.sweep_points(grid, scenario)   # every point checked before any runs
+    client = _dask_client(args.dask, args.dask_timeout) if args.dask else None
+    where = {"jobs": args.jobs or (-1 if client is not None else default_jobs())}
+    try:
+        with common.OutputRun(args.out, scenario, common.law_specs([law]),
+                              common.command_line(parser, argv),
+                              _record(args, grid, where)) as out:
+            for note in out.notes:
+                console.warn(note)
+            started = time.perf_counter()
+            console.say(_describe(law, grid, scenario, args, where["jobs"], out.path))
+            try:
+                result = _sweep(console, law, grid, scenario, args, where["jobs"], client)
+            except SimulationError as err:   # a lost worker or cluster: say so in the record
+                out.outcome(law.name, "failed", str(err))
+                raise
+            where["result"] = result
+            _report(console, result, args.metric)
+            _write_files(out, result, args)
+            bad = [row for row in result.rows if row["status"] in ("failed", "stopped")]
+            out.outcome(law.name, "failed" if bad else "ok",
+                        f"{len(bad)} of {len(result)} points {bad[0]['status']}; first: "
+                        f"{bad[0]['reason']}" if bad else None)
+            status = out.finish()
+            for problem in out.writer.problems:
+                console.error(problem)
+    finally:
+        if client is not None:
+            with common.signals_deferred(), \
+                    contextlib.suppress(OSError, TimeoutError, RuntimeError):
+                client.close(timeout=args.dask_timeout)
+    written = len(out.writer.written)
+    console.say(f"wrote {written} file{'s' if written != 1 else ''} to {out.path}{os.sep} "
+                f"in {time.perf_counter() - started:.1f} s")
+    return common.exit_status(status)
+
+
+def _sweep(console, law, grid, scenario, args, jobs, client):
+    """The sweep itself, with a progress bar; its workers stopped when it is done."""
+    console.progress.restart()
+
+    def progress(done, total):
+        console.progress.update(done / total, f"{done} of {total} points")
+
+    try:
+        result = sweeps.sweep(law, grid, scenario, n_jobs=jobs,
+                              backend="dask" if client is not None else None,
+                              analyze=args.analyze, progress=progress)
+    finally:
+        console.progress.clear()
+    if client is None and jobs != 1:
+        with common.signals_deferred():
+            sweeps.stop_workers()
+    return result
+
+
+def _describe(law, grid, scenario, args, jobs, path):
+    """One line: what is swept, where it runs, where the results go."""
+    count = math.prod(len(values) for values in grid.values())
+    where = (f"on the Dask scheduler at {args.dask}" if args.dask else
+             f"in {jobs} processes" if jobs > 1 else "one after another")
+    values = ", ".join(_range_text(name, values) for name, values in grid.items())
+    return (f"sweep: law {law.name}, {count} point{'s' if count != 1 else ''} ({values}), "
+            f"{where}; tf = {format_number(scenario.tf)} s, {scenario.samples} samples; "
+            f"results in {os.path.join(str(path), '')}")
+
+
+def _range_text(name, values):
+    if len(values) == 1:
+        return f"{name} = {format_number(values[0])}"
+    return f"{name} {format_number(min(values))} to {format_number(max(values))}, " \
+           f"{len(values)} values"
+
+
+def _report(console, result, metric):
+    if len(result) <= _TABLE_ROWS:
+        table = _table(result, metric)
+        console.say(table.header())
+        for row in result.rows:
+            console.say(table.row(row))
+    console.say(_summary(result, metric))
+    for row in result.rows:
+        if row["status"] in ("failed", "stopped"):
+            point = ", ".join(f"{n} = {format_number(row[n])}" for n in result.parameters)
+            console.error(f"point {point}: {row['status']}: {row['reason']}")
+
+
+def _write_files(out, result, args):
+    out.write(out.path / "sweep.csv", result.to_csv)
+    if not args.no_plots:
+        from ..plotting.style import save_figure
+
+        fig = sweep_figure(result, args.metric)
+        out.write(out.path / f"sweep.{args.format}",
+                  lambda path: save_figure(fig, path, format=args.format))
+
+
+# -- the figure -----------------------------------------------------------------------------------
+
+def sweep_figure(result, metric=DEFAULT_METRIC):
+    """`metric` against the first swept parameter; diverged points marked.
+
+    Each combination of the other swept parameters is a line of its own.
+    The y axis is logarithmic where the values span two decades or more.
+    For a Ki sweep of a law with integral action, the Routh-Hurwitz limit
+    ``Ki = Kp Kv`` of the exact-model loop is drawn as a vertical line.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from ..plotting.style import PALETTE, legend_outside, new_figure, scenario_note, styled
+
+    return styled(_draw)(result, metric, PALETTE, legend_outside, new_figure, scenario_note)
+
+
+def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
+    x_name = next((n for n in result.parameters
+                   if len(set(result.column(n).tolist())) > 1), result.parameters[0])
+    others = [n for n in result.parameters
+              if n != x_name and len(set(result.column(n).tolist())) > 1]
+    groups = collections.defaultdict(list)
+    for row in result.rows:
+        groups[tuple(row[n] for n in others)].append(row)
+    fig, (ax,) = new_figure(size=(8.0, 4.6))
+    marked = False
+    for k, (key, rows) in enumerate(groups.items()):
+        rows = sorted(rows, key=lambda row: row[x_name])
+        x = np.array([row[x_name] for row in rows])
+        y = np.array([row[metric] for row in rows], dtype=float)
+        label = ", ".join(f"{_axis_label(n).split(' [')[0]} = {format_number(v)}"
+                          for n, v in zip(others, key)) or None
+        ax.plot(x, y, marker="o", label=label, **palette[k % len(palette)])
+        diverged = np.array([row["diverged"] for row in rows], dtype=bool)
+        if diverged.any():
+            ax.plot(x[diverged], y[diverged], linestyle="none", marker="X", markersize=9,
+                    color="#c0392b", label=None if marked else "diverged (value up to then)")
+            marked = True
+    values = result.column(metric)
+    finite = values[np.isfinite(values)]
+    if finite.size and finite.min() > 0 and finite.max() >= 100 * finite.min():
+        ax.set_yscale("log")
+    law = result.law
+    if law.integral_action and x_name == "ki" and not {"kp", "kv"} & set(result.parameters):
+        limit = result.scenario.kp * result.scenario.kv
+        ax.axvline(limit, color="black", linestyle=":", linewidth=1.2,
+                   label=f"Ki = Kp Kv = {format_number(limit)} (Routh-Hurwitz)")
+    ax.set_xlabel(_axis_label(x_name))
+    ax.set_ylabel(METRICS.get(metric, metric))
+    counts = ", ".join(f"{n} {s}" for s, n in _statuses(result).items())
+    what = METRICS[metric].split(" [")[0].split(":")[0]
+    title = f"{what.capitalize()} against {_axis_label(x_name).split(' [')[0]}, " \
+            f"law {law.name} ({law.title})"
+    note = scenario_note(result.scenario, law)
+    ax.set_title("\n".join(filter(None, [title, note, f"{len(result)} points: {counts}"])))
+    if ax.get_legend_handles_labels()[0]:
+        legend_outside(ax)
+    return fig
+
+
+def main(argv=None):
+    """Run the command line with `argv` (default ``sys.argv[1:]``).
+
+    Returns the exit status (see :mod:`twolink_ctl.cli.stop`) instead of
+    raising :class:`SystemExit`, so it can be called from Python and tests.
+    """
+    parser = build_parser()
+    with warnings.catch_warnings():
+        # NumPy's and matplotlib's warnings are not for a student's terminal.
+        warnings.simplefilter("ignore")
+        return common.run(parser, lambda args: run_command(args, parser, argv), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,168 @@
+"""Worker processes that never outlive their command.
+
+:func:`results_in_order` runs a function over tasks, in this process or in
+a pool of worker processes, and yields the results in the tasks' order.
+However the command ends (an exception, Ctrl-C, SIGTERM, SIGHUP), the
+workers are stopped and joined before the ``with`` block is left, so no
+worker writes a file after the command has gone; the temporary files a
+stopped worker leaves are the run's own (:mod:`twolink_ctl.files`), which
+:class:`~twolink_ctl.cli.output.OutputRun` removes.
+
+The stop signals are the command's to handle: a worker ignores SIGINT (a
+Ctrl-C on the terminal reaches every process of the group) and SIGHUP, and
+dies at once of SIGTERM, which is how the pool stops it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import signal
+
+from .. import files
+from .stop import STOP_SIGNALS, signals_deferred
+
+__all__ = ["results_in_order", "default_jobs"]
+
+_INTERRUPTED = "interrupted"   # what a worker returns for a KeyboardInterrupt
+_slots = None                  # in a worker: the shared progress of every task
+
+
+def default_jobs():
+    """Worker processes to use: one per available CPU."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def results_in_order(function, tasks, jobs=1, *, draws=False, progress=None):
+    """Yield an iterator over ``function(*task, progress=report)``, in order.
+
+    Parameters
+    ----------
+    function : callable
+        A module-level function (it is sent to the workers by name).
+        ``report(t, tf)`` tells how far its task has come (simulated time
+        `t` of `tf` [s]).
+    tasks : list of tuple
+        The positional arguments of each call (picklable).
+    jobs : int
+        With more than one, and several tasks, ``min(jobs, len(tasks))``
+        worker processes; else one task after another in this process.
+    draws : bool
+        The workers draw figures: give them matplotlib's file-only backend.
+    progress : callable, optional
+        ``progress(fractions)``, called in this process now and then with
+        each task's fraction done (0 to 1).
+
+    Examples
+    --------
+    >>> def square(x, progress):
+    ...     return x * x
+    >>> with results_in_order(square, [(2,), (3,)]) as results:
+    ...     list(results)
+    [4, 9]
+    """
+    iterator = (_in_workers if jobs > 1 and len(tasks) > 1 else _here)(
+        function, tasks, jobs, draws, progress)
+    try:
+        yield iterator
+    finally:
+        iterator.close()   # stops and joins the workers, if any are left
+
+
+def _here(function, tasks, jobs, draws, progress):
+    fractions = [0.0] * len(tasks)
+    for index, task in enumerate(tasks):
+        def report(t, tf, index=index):
+            fractions[index] = t / tf if tf else 1.0
+            if progress is not None:
+                progress(fractions)
+        yield function(*task, progress=report)
+        fractions[index] = 1.0
+
+
+def _in_workers(function, tasks, jobs, draws, progress):
+    slots = _context().Array("d", len(tasks), lock=False)
+    pool = _start_pool(min(jobs, len(tasks)), slots, draws)
+    try:
+        _unblock_stop_signals()   # a signal held back during the start is raised here
+        pending = [pool.apply_async(_call, (function, index, task))
+                   for index, task in enumerate(tasks)]
+        for job in pending:
+            while not job.ready():
+                job.wait(0.1)
+                if progress is not None:
+                    progress(list(slots))
+            outcome = job.get()
+            if isinstance(outcome, str) and outcome == _INTERRUPTED:
+                raise KeyboardInterrupt
+            yield outcome
+        pool.close()
+        pool.join()
+    except BaseException:
+        with signals_deferred():
+            pool.terminate()
+            pool.join()
+        raise
+
+
+def _context():
+    # fork: a worker starts at once, with every law registered in this
+    # process (also one loaded from a student's file) and without
+    # importing the package again.
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else None)
+
+
+def _start_pool(processes, slots, draws):
+    """A pool whose start cannot be cut in half by a stop signal.
+
+    The signals are blocked while the workers are created (a signal in a
+    fork handler would be lost); the caller unblocks them inside its
+    clean-up, so that one arriving meanwhile stops the pool it now holds.
+    """
+    block = getattr(signal, "pthread_sigmask", None)
+    if block is not None:
+        block(signal.SIG_BLOCK, set(STOP_SIGNALS))
+    try:
+        return _context().Pool(processes, _start_worker,
+                               (slots, draws, files.current_run_token()))
+    except BaseException:
+        _unblock_stop_signals()
+        raise
+
+
+def _unblock_stop_signals():
+    block = getattr(signal, "pthread_sigmask", None)
+    if block is not None:
+        block(signal.SIG_UNBLOCK, set(STOP_SIGNALS))
+
+
+def _start_worker(slots, draws, token):
+    global _slots
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_DFL if signum == signal.SIGTERM else signal.SIG_IGN)
+    _unblock_stop_signals()
+    _slots = slots
+    files.set_run_token(token)
+    if draws:
+        import matplotlib
+
+        matplotlib.use("Agg")
+
+
+def _call(function, index, task):
+    def report(t, tf):
+        _slots[index] = t / tf if tf else 1.0
+
+    try:
+        outcome = function(*task, progress=report)
+    except KeyboardInterrupt:
+        # A worker that dies leaves its pool waiting for ever; say it instead.
+        return _INTERRUPTED
+    _slots[index] = 1.0
+    return outcome

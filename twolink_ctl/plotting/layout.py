@@ -1,0 +1,237 @@
+"""A layout engine for grids of axes that measures a few texts, not every artist.
+
+matplotlib's constrained layout finds each axes' margins by measuring every
+artist twice (tick labels included), and ``savefig`` then draws the figure
+once more without output before the real draw: for the figures of a run,
+the layout costs more than the drawing.  :class:`MarginLayout` measures
+only what sets a margin, once:
+
+================  ===========================================================
+margin            what sets it
+================  ===========================================================
+left              the y label, and the widest y tick label (the strings the
+                  axis' locator and formatter give, measured as text)
+right             a legend placed to the right of the axes
+top               the axes title (its lines), a y offset text ("1e-5"), and
+                  for the top row the figure's title
+bottom            the x tick labels and x label (when shown), a legend
+                  placed below the axes
+================  ===========================================================
+
+and places the grid of axes with those margins, column by column and row
+by row (width and height ratios kept).  It suits the figures here:
+rectangular grids of 2-D axes with legends to the right, below, or
+inside; 3-D axes and colorbars keep matplotlib's layouts.
+
+:func:`~.style.save_figure` runs the engine once and writes the figure
+without a layout engine, so ``savefig`` skips its extra draw; the engine
+still runs at every draw of a figure shown on screen.
+"""
+
+from __future__ import annotations
+
+from matplotlib.layout_engine import LayoutEngine
+from matplotlib.legend import Legend
+
+__all__ = ["MarginLayout", "set_suptitle"]
+
+#: Space kept between neighbouring pieces and at the figure's edge [points].
+PAD = 4.0
+
+
+class MarginLayout(LayoutEngine):
+    """Place a figure's grid of axes by measuring their labels, legends and titles.
+
+    Parameters
+    ----------
+    pad : float
+        Space between pieces and at the figure's edge [points].
+    """
+
+    _adjust_compatible = False
+    _colorbar_gridspec = False
+
+    def __init__(self, pad=PAD, **kwargs):
+        super().__init__(**kwargs)
+        self._params = {"pad": pad}
+        self.suptitle = None
+
+    def set(self, *, pad=None):
+        if pad is not None:
+            self._params["pad"] = pad
+
+    def execute(self, fig):
+        renderer = fig.canvas.get_renderer()
+        to_inches = 1.0 / fig.dpi
+        pad = self._params["pad"] / 72.0
+        grid = _grid(fig)
+        if grid is None:
+            return
+        gridspec, placed = grid
+        nrows, ncols = gridspec.get_geometry()
+        left, right = [0.0] * ncols, [0.0] * ncols
+        top, bottom = [0.0] * nrows, [0.0] * nrows
+        for ax, rows, cols in placed:
+            need = _margins(ax, renderer)
+            left[cols.start] = max(left[cols.start], need["left"] * to_inches)
+            right[cols.stop - 1] = max(right[cols.stop - 1], need["right"] * to_inches)
+            top[rows.start] = max(top[rows.start], need["top"] * to_inches)
+            bottom[rows.stop - 1] = max(bottom[rows.stop - 1], need["bottom"] * to_inches)
+        width, height = fig.get_size_inches()
+        head = 0.0
+        if self.suptitle is not None and self.suptitle.get_text():
+            head = self.suptitle.get_window_extent(renderer).height * to_inches + pad
+            self.suptitle.set_y(1.0 - (pad / 2) / height)
+            self.suptitle.set_verticalalignment("top")
+        xs = _spans(width, left, right, gridspec.get_width_ratios(), pad, 0.0)
+        ys = _spans(height, top, bottom, gridspec.get_height_ratios(), pad, head)
+        for ax, rows, cols in placed:
+            x0, x1 = xs[cols.start][0], xs[cols.stop - 1][1]
+            y0, y1 = ys[rows.start][0], ys[rows.stop - 1][1]
+            # ys run from the top of the page down; positions from the bottom up.
+            ax.set_position((x0 / width, 1 - y1 / height, (x1 - x0) / width,
+                             (y1 - y0) / height))
+
+
+def _grid(fig):
+    """``(gridspec, [(axes, rows, columns), ...])`` of a figure, or None."""
+    placed, gridspec = [], None
+    for ax in fig.axes:
+        spec = ax.get_subplotspec()
+        if spec is None or ax.name == "3d":
+            return None
+        if gridspec is None:
+            gridspec = spec.get_gridspec()
+        elif spec.get_gridspec() is not gridspec:
+            return None
+        placed.append((ax, spec.rowspan, spec.colspan))
+    return (gridspec, placed) if placed else None
+
+
+def _spans(total, before, after, ratios, pad, head):
+    """Start and end [inches] of each cell along one direction of the grid.
+
+    `before` and `after` are the margins each cell needs on its two sides;
+    `head` is extra room before the first cell (the figure title).
+    """
+    ratios = list(ratios) if ratios is not None else [1.0] * len(before)
+    free = total - head - pad - sum(before) - sum(after) - pad * len(before)
+    scale = max(free, 0.1 * total) / sum(ratios)
+    spans, at = [], head + pad / 2
+    for b, a, ratio in zip(before, after, ratios):
+        start = at + b
+        end = start + ratio * scale
+        spans.append((start, end))
+        at = end + a + pad
+    return spans
+
+
+def _text_height(text, renderer):
+    if not text.get_visible() or not text.get_text():
+        return 0.0
+    return text.get_window_extent(renderer).height
+
+
+def _tick_labels(axis):
+    """The tick label strings `axis` will show (major and minor), and its major formatter.
+
+    From the axis' locators and formatters, as the axis will draw them.
+    """
+    low, high = sorted(axis.get_view_interval())
+    strings = []
+    for locator, formatter in ((axis.get_major_locator(), axis.get_major_formatter()),
+                               (axis.get_minor_locator(), axis.get_minor_formatter())):
+        locs = [loc for loc in locator() if low <= loc <= high]
+        strings += formatter.format_ticks(locs) if locs else []
+    return strings, axis.get_major_formatter()
+
+
+def _labels_shown(axis, side):
+    params = axis.get_tick_params(which="major")
+    return params.get(side, True)
+
+
+def _string_extent(text, string, renderer):
+    """Width and height [pixels] of `string` in the font of `text`.
+
+    Measured on a scratch copy of `text`, through matplotlib's own cache of
+    text metrics, which the draw then finds filled.
+    """
+    scratch = _scratch(text.figure)
+    scratch.set_fontproperties(text.get_fontproperties())
+    scratch.set_text(string)
+    box = scratch.get_window_extent(renderer)
+    return box.width, box.height
+
+
+def _scratch(fig):
+    """One invisible Text per figure, for measuring strings."""
+    from matplotlib.text import Text
+
+    scratch = _SCRATCH.get(id(fig))
+    if scratch is None or scratch.figure is not fig:
+        scratch = Text(0, 0, "")
+        scratch.set_figure(fig)
+        _SCRATCH.clear()
+        _SCRATCH[id(fig)] = scratch
+    return scratch
+
+
+_SCRATCH = {}
+
+
+def _margins(ax, renderer):
+    """What one axes needs round it [pixels]: ``left, right, top, bottom``."""
+    points = renderer.points_to_pixels
+    need = {"left": 0.0, "right": 0.0, "top": 0.0, "bottom": 0.0}
+    tick = points(3.5 + 3.5)              # tick length plus its pad
+    label_pad = points(4.0)
+    # y: tick labels and label on the left.
+    strings, formatter = _tick_labels(ax.yaxis)
+    sample = ax.yaxis.get_major_ticks(1)[0].label1
+    if _labels_shown(ax.yaxis, "labelleft") and any(strings):
+        need["left"] += max(_string_extent(sample, s, renderer)[0] for s in strings if s) + tick
+    need["left"] += _text_height(ax.yaxis.label, renderer) and \
+        ax.yaxis.label.get_window_extent(renderer).width + label_pad
+    offset = formatter.get_offset() if hasattr(formatter, "get_offset") else ""
+    if offset:
+        need["top"] += _string_extent(ax.yaxis.offsetText, offset, renderer)[1] + label_pad
+    # x: tick labels and label below.
+    if _labels_shown(ax.xaxis, "labelbottom"):
+        strings, _ = _tick_labels(ax.xaxis)
+        sample = ax.xaxis.get_major_ticks(1)[0].label1
+        if any(strings):
+            need["bottom"] += max(_string_extent(sample, s, renderer)[1]
+                                  for s in strings if s) + tick
+        if ax.xaxis.label.get_text():
+            need["bottom"] += _text_height(ax.xaxis.label, renderer) + label_pad
+    # The title above.
+    if ax.title.get_text():
+        need["top"] += _text_height(ax.title, renderer) + points(6.0)
+    # A legend outside: to the right, or below.
+    for child in ax.get_children():
+        if isinstance(child, Legend) and child.get_visible():
+            _legend_margin(ax, child, renderer, need)
+    return need
+
+
+def _legend_margin(ax, legend, renderer, need):
+    box = legend.get_window_extent(renderer)
+    frame = ax.get_window_extent(renderer)
+    anchor = legend.get_bbox_to_anchor()
+    if anchor.x0 >= frame.x1 - 1:          # to the right of the axes
+        need["right"] = max(need["right"], box.width + (anchor.x0 - frame.x1)
+                            + renderer.points_to_pixels(4.0))
+    elif anchor.y1 <= frame.y0 + 1:        # below the axes, under the x label
+        drop = frame.y0 - anchor.y1
+        need["bottom"] = max(need["bottom"], drop + box.height
+                             + renderer.points_to_pixels(4.0))
+
+
+def set_suptitle(fig, text, **kwargs):
+    """``fig.suptitle(text)``, and tell a :class:`MarginLayout` to make room for it."""
+    title = fig.suptitle(text, **kwargs)
+    engine = fig.get_layout_engine()
+    if isinstance(engine, MarginLayout):
+        engine.suptitle = title
+    return title

@@ -1,0 +1,625 @@
+r"""Parameter sweeps: many closed-loop runs over a grid, in parallel.
+
+:func:`sweep` runs one law over the Cartesian product of parameter values,
+``{"ki": [...], "m2": [...]}``, and returns a :class:`SweepResult` with one
+row per point: the parameters, the tracking metrics of
+:meth:`~twolink_ctl.SimulationResult.metrics`, how the run ended and what it
+cost.  The points are spread over processes by :mod:`joblib`; each worker
+builds the block diagram once and runs every point it gets on that same
+diagram, with the point's numbers handed to python-control as ``params``
+(the blocks read ``kp, kv, ki``, the arm ``m1 ... g`` and the controller's
+model ``model_m1 ... model_g`` from there: :mod:`twolink_ctl.blocks`).
+
+The same sweep goes to a Dask cluster through joblib's Dask backend::
+
+    from distributed import Client
+    client = Client("tcp://scheduler:8786")     # or Client(LocalCluster())
+    result = tc.sweep("pid", {"ki": np.linspace(0, 2500, 26)}, backend="dask")
+
+A law of one's own, defined in a script or loaded from a file, travels to
+the workers by value (joblib's process workers and Dask pickle functions
+with cloudpickle).
+
+Columns of a row, in order (:attr:`SweepResult.columns`):
+
+=======================  ===================================================
+the swept parameters     one column each, in the order of the grid
+``max_error`` ...        the metrics of ``SimulationResult.metrics()``; a pair
+                         becomes two columns (``peak_torque1``,
+                         ``peak_torque2``); NaN for a run that failed
+``diverged``             True if the loop went unstable (metrics then cover
+                         the run up to the divergence)
+``status``               ``"ok"``, ``"diverged"``, ``"stopped"`` (the solver's
+                         budget ran out) or ``"failed"`` (the solver gave up)
+``diverged_at``          when the loop was declared diverged [s], else NaN
+``nfev``                 right-hand side calls of the solver
+``max_real_part`` ...    with ``analyze=True``: the worst real part [1/s] and
+                         the smallest damping ratio of the closed-loop poles
+                         at rest, and for laws with integral action
+                         ``ki_limit``, the Ki [1/s^3] at which the linearised
+                         loop at rest loses stability
+``wall_time``            seconds this point took in its worker
+``reason``               why a run did not end "ok", in words ("" if it did)
+=======================  ===================================================
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import csv
+import dataclasses
+import importlib
+import importlib.machinery
+import itertools
+import math
+import signal
+import sys
+import threading
+import time
+import uuid
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .blocks import ARM_PARAMETERS, MODEL_PREFIX
+from .dynamics import ArmParams
+from .errors import ParameterError, SimulationError
+from .files import atomic_writer
+from .laws import Gains, Law, get_law
+from .scenario import Scenario
+from .validation import finite_number, suggest
+
+__all__ = ["sweep", "SweepResult", "SWEEPABLE", "MAX_POINTS", "BACKENDS",
+           "grid_points", "sweep_points", "run_point", "stop_workers"]
+
+
+def _scalar_arm_fields():
+    defaults = ArmParams()
+    return tuple(name for name in ARM_PARAMETERS
+                 if isinstance(getattr(defaults, name), float))
+
+
+#: Parameters a sweep can vary: the gains, the real arm's numbers and the
+#: numbers of the arm the controller believes in (``model_`` prefix).
+SWEEPABLE = (tuple(f.name for f in dataclasses.fields(Gains)) + _scalar_arm_fields()
+             + tuple(MODEL_PREFIX + name for name in _scalar_arm_fields()))
+
+#: Largest number of points in one sweep: more than a cluster runs in a
+#: day, and few enough that a typo in a range is refused, not started.
+MAX_POINTS = 100_000
+
+#: Values of `backend`: joblib's own process, thread and in-process
+#: backends, and Dask's (a running ``distributed.Client``).
+BACKENDS = ("loky", "threading", "sequential", "dask")
+
+_TEXT_COLUMNS = ("status", "reason")
+
+#: Relative width of the final bracket of ``ki_limit``: six digits are
+#: plenty for a table.
+_KI_LIMIT_RTOL = 1e-6
+
+
+# -- the grid -----------------------------------------------------------------
+
+def _parameter(name):
+    if name not in SWEEPABLE:
+        raise ParameterError(f"cannot sweep {name!r}{suggest(name, SWEEPABLE)}",
+                             field="grid", value=name, allowed=", ".join(SWEEPABLE))
+    return name
+
+
+def _too_many(count):
+    if count > MAX_POINTS:
+        raise ParameterError(f"the sweep has {count:,} points", field="grid", value=count,
+                             allowed=f"at most {MAX_POINTS:,}")
+
+
+def _checked_grid(grid):
+    """`grid` as ``{name: tuple of floats}``, or a ParameterError."""
+    if not hasattr(grid, "items"):
+        raise ParameterError(f"a sweep grid maps parameter names to lists of values, "
+                             f"got {type(grid).__name__}", field="grid", value=grid)
+    checked = {}
+    for name, values in grid.items():
+        _parameter(name)
+        values = tuple(finite_number(f"{name}[{i}]", v) for i, v in
+                       enumerate(np.asarray(values, dtype=object).ravel()))
+        if not values:
+            raise ParameterError(f"{name}: no values to sweep (an empty list)",
+                                 field=name, value=values, allowed="one value or more")
+        checked[name] = values
+    if not checked:
+        raise ParameterError("a sweep needs at least one parameter to vary",
+                             field="grid", value=grid, allowed=", ".join(SWEEPABLE))
+    _too_many(math.prod(len(values) for values in checked.values()))
+    return checked
+
+
+def grid_points(grid):
+    """The points of `grid`, its Cartesian product, as a list of dicts.
+
+    The last parameter varies fastest, as in :func:`itertools.product`; a
+    single number counts as one value.  Raises ParameterError for an unknown
+    name (with a suggestion), an empty list, a value that is not a finite
+    number, or more than :data:`MAX_POINTS` points.
+
+    Examples
+    --------
+    >>> grid_points({"kp": [100, 200], "ki": [0, 50]})
+    [{'kp': 100.0, 'ki': 0.0}, {'kp': 100.0, 'ki': 50.0},
+     {'kp': 200.0, 'ki': 0.0}, {'kp': 200.0, 'ki': 50.0}]
+    """
+    grid = _checked_grid(grid)
+    return [dict(zip(grid, values)) for values in itertools.product(*grid.values())]
+
+
+def sweep_points(grid, scenario=None):
+    """The points a sweep runs: ``(parameters, points)``, all checked.
+
+    Parameters
+    ----------
+    grid : mapping or sequence of mappings
+        ``{name: values}``: its Cartesian product (:func:`grid_points`).  Or
+        the points themselves, ``[{"m1": 1.1, "m2": 0.9}, ...]``, each with
+        the same parameters: for draws that are no product, such as a Monte
+        Carlo study.
+    scenario : Scenario, optional
+        Given, every point must also make a valid scenario from it (a
+        negative mass, a gain out of range, a circle out of reach fail here).
+
+    Returns
+    -------
+    parameters : tuple of str
+    points : list of dict
+
+    Examples
+    --------
+    >>> sweep_points([{"m2": 1.1}, {"m2": 0.9}])
+    (('m2',), [{'m2': 1.1}, {'m2': 0.9}])
+    """
+    if hasattr(grid, "items"):
+        parameters, points = tuple(_checked_grid(grid)), grid_points(grid)
+    elif isinstance(grid, (str, bytes)) or not hasattr(grid, "__iter__"):
+        raise ParameterError(f"a sweep grid maps parameter names to lists of values, "
+                             f"got {type(grid).__name__}", field="grid", value=grid)
+    else:
+        parameters, points = _given_points(list(grid))
+    if scenario is not None:
+        for point in points:
+            scenario.replace(**point)
+    return parameters, points
+
+
+def _given_points(points):
+    if not points:
+        raise ParameterError("no points to sweep (an empty list)", field="grid",
+                             value=points, allowed="one point or more")
+    _too_many(len(points))
+    first = points[0]
+    if not hasattr(first, "items") or not first:
+        raise ParameterError(f"a point maps parameter names to values, got {first!r}",
+                             field="grid[0]", value=first)
+    parameters = tuple(_parameter(name) for name in first)
+    checked = []
+    for i, point in enumerate(points):
+        if not hasattr(point, "keys") or set(point) != set(parameters):
+            raise ParameterError(f"point {i} does not give the same parameters as the "
+                                 f"first ({', '.join(parameters)}): {point!r}",
+                                 field=f"grid[{i}]", value=point)
+        checked.append({name: finite_number(f"grid[{i}].{name}", point[name])
+                        for name in parameters})
+    return parameters, checked
+
+
+# -- one point, in a worker ------------------------------------------------------
+
+# One closed loop per sweep and thread in each worker process: a sweep's
+# points differ only in numbers the blocks read from params.  A sweep is
+# known by a token, not by its law, because a law sent by value arrives as
+# a new object with every task.  Threads do not share a system: a run
+# stores its params on the system object.
+_DIAGRAMS = {}
+_DIAGRAMS_KEPT = 8
+
+
+def _diagram(token, law, scenario):
+    from .diagram import closed_loop
+
+    key = (token, threading.get_ident())
+    system = _DIAGRAMS.get(key)
+    if system is None:
+        while len(_DIAGRAMS) >= _DIAGRAMS_KEPT:
+            _DIAGRAMS.pop(next(iter(_DIAGRAMS)))
+        system = _DIAGRAMS[key] = closed_loop(law, scenario)
+    return system
+
+
+def _metric_columns(result):
+    """``SimulationResult.metrics()`` flattened: a pair becomes name1, name2."""
+    columns = {}
+    for name, value in result.metrics().items():
+        if isinstance(value, (tuple, list)):
+            columns.update({f"{name}{i + 1}": float(v) for i, v in enumerate(value)})
+        else:
+            columns[name] = float(value)
+    return columns
+
+
+def _analysis_columns(law, scenario):
+    from . import analysis
+
+    columns = {"max_real_part": math.nan, "min_damping": math.nan}
+    try:
+        poles = analysis.rest_analysis(law, scenario)
+        columns.update(max_real_part=poles.max_real_part, min_damping=poles.min_damping)
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+        pass  # numbers the linearisation cannot take: NaN says so
+    if law.integral_action:
+        try:
+            columns["ki_limit"] = float(analysis.ki_limit_linearized(
+                scenario, rtol=_KI_LIMIT_RTOL, law=law))
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+            columns["ki_limit"] = math.nan
+    return columns
+
+
+def run_point(law, scenario, point, analyze=False, token=None):
+    """One row of a sweep: `law` simulated on `scenario` changed by `point`.
+
+    Parameters
+    ----------
+    law : Law
+    scenario : Scenario
+        The sweep's scenario; `point` gives the values that differ.
+    point : dict
+        ``{parameter: value}``.
+    analyze : bool
+        Add the linearised columns.
+    token : str, optional
+        The sweep this point belongs to: points with the same token share
+        one block diagram in this process.  None builds a fresh one.
+
+    Returns
+    -------
+    dict
+        The row (see the module's table of columns).
+    """
+    from .simulation import simulate
+
+    started = time.perf_counter()
+    point_scenario = scenario.replace(**point)
+    row = dict(point)
+    try:
+        system = _diagram(token or uuid.uuid4().hex, law, scenario)
+        result = simulate(law, point_scenario, system=system)
+    except SimulationError as err:
+        row.update(diverged=False, status="failed", diverged_at=math.nan, nfev=0,
+                   reason=str(err))
+    else:
+        row.update(_metric_columns(result) if len(result.t) else {})
+        row.update(diverged=bool(result.diverged), status=result.status,
+                   diverged_at=math.nan if result.diverged_at is None
+                   else float(result.diverged_at), nfev=int(result.nfev or 0),
+                   reason=result.stop_reason or result.divergence_reason or "")
+    if analyze:
+        row.update(_analysis_columns(law, point_scenario))
+    row["wall_time"] = time.perf_counter() - started
+    row["reason"] = row.pop("reason")  # text last: it is the one that may hold commas
+    return row
+
+
+# -- shipping a law to the workers ------------------------------------------------
+
+def _picklers():
+    """The cloudpickle modules that joblib's workers and Dask use."""
+    for name in ("cloudpickle", "joblib.externals.cloudpickle"):
+        with contextlib.suppress(ImportError):
+            yield importlib.import_module(name)
+
+
+def _send_law_by_value(law):
+    """Make the module of `law`'s torque function travel by value.
+
+    A law loaded from a file (``FILE.py:NAME``) lives in a module that a
+    fresh worker process, or a Dask worker on another machine, cannot
+    import by name: cloudpickle must then carry the module's code along
+    (``register_pickle_by_value``).  Laws of importable modules, and of
+    ``__main__`` (which cloudpickle sends by value anyway), are left alone.
+    """
+    name = getattr(law.torque, "__module__", None)
+    module = sys.modules.get(name) if name else None
+    if module is None or name == "__main__" or "." in name:
+        return
+    if importlib.machinery.PathFinder.find_spec(name) is not None:
+        return  # importable from sys.path: by reference is right
+    for pickler in _picklers():
+        register = getattr(pickler, "register_pickle_by_value", None)
+        if register is not None:
+            register(module)
+
+
+# -- backends ----------------------------------------------------------------
+
+def _backend(backend):
+    """A context that makes joblib run on `backend` (None: as configured)."""
+    import joblib
+
+    if backend is None:
+        return contextlib.nullcontext()
+    if backend not in BACKENDS:
+        raise ParameterError(f"unknown sweep backend {backend!r}{suggest(backend, BACKENDS)}",
+                             field="backend", value=backend,
+                             allowed=", ".join(BACKENDS) + " or None")
+    if backend == "dask":
+        _check_dask_client()
+    return joblib.parallel_config(backend=backend)
+
+
+@contextlib.contextmanager
+def _workers_start_deaf(processes):
+    """Block SIGINT and SIGHUP here while joblib starts its worker processes.
+
+    A process inherits the signal mask of the thread that starts it, so
+    workers started meanwhile (and by the threads joblib starts meanwhile)
+    never see the Ctrl-C or hang-up a terminal sends to the whole process
+    group: that is the caller's to handle, and it stops them.  A signal
+    that arrives meanwhile is delivered here as the block ends.
+    """
+    names = ("SIGINT", "SIGHUP")
+    stops = {getattr(signal, name) for name in names if hasattr(signal, name)}
+    if not processes or not hasattr(signal, "pthread_sigmask") or \
+            threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    # The standard library's resource tracker, which loky starts with the
+    # first worker, unblocks SIGINT when it starts itself: start it first.
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, stops)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _cluster_failures(backend):
+    """What a Dask cluster raises when it fails (a lost scheduler or worker)."""
+    if backend != "dask":
+        return ()
+    import distributed
+
+    return (concurrent.futures.CancelledError, OSError, TimeoutError,
+            distributed.KilledWorker)
+
+
+def _check_dask_client():
+    try:
+        import distributed
+    except ImportError:
+        raise ImportError("backend='dask' needs dask.distributed, which is not installed: "
+                          "pip install 'twolink_ctl[dask]'") from None
+    try:
+        distributed.get_client()
+    except ValueError:
+        raise ParameterError(
+            "backend='dask' needs a running distributed.Client: create one first, "
+            "e.g. Client('tcp://HOST:8786') or Client(LocalCluster())",
+            field="backend", value="dask") from None
+
+
+# -- the sweep ---------------------------------------------------------------
+
+def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
+          progress=None):
+    """Simulate `law` at every point of `grid`, in parallel.
+
+    Parameters
+    ----------
+    law : str, int or Law
+        A registered name, a number 1-4, ``"FILE.py:NAME"`` or a
+        :class:`~twolink_ctl.Law` (also one defined in a script).
+    grid : mapping or sequence of mappings
+        ``{parameter: values}``, any of :data:`SWEEPABLE`: ``kp, kv, ki``,
+        ``m1, m2, a1, a2, g, payload`` (the real arm), ``model_m1 ...``
+        (the arm the controller believes in).  The sweep runs the Cartesian
+        product, the last parameter varying fastest.  Or the points
+        themselves, ``[{"m1": 1.1, "m2": 0.93}, ...]`` (say, Monte Carlo
+        draws), each with the same parameters (:func:`sweep_points`).  A
+        scenario without a ``model`` lets the controller know the real arm,
+        so ``m2`` changes both; with ``Scenario(model=ArmParams())`` it
+        changes the plant alone.
+    scenario : Scenario, optional
+        What the points do not change; Lewis Example 3.4-1 by default.
+        Short runs sweep fast: ``Scenario().replace(tf=2, samples=201)``.
+    n_jobs : int
+        Worker processes, joblib's convention: -1 one per CPU (or, on Dask,
+        every worker), 1 in this process.
+    backend : {None, "loky", "threading", "sequential", "dask"}
+        None: joblib's default (processes), or what a surrounding
+        ``joblib.parallel_config`` sets.  ``"dask"``: the workers of the
+        running ``distributed.Client``.
+    analyze : bool
+        Also linearise each point at rest: ``max_real_part``,
+        ``min_damping`` and, with integral action, ``ki_limit``.
+    progress : callable, optional
+        ``progress(done, total)``, called after each point arrives.
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ParameterError
+        For an unknown law, parameter (with a suggestion) or backend, an
+        empty list of values, or a point that makes the scenario invalid
+        (all points are checked before any is run).
+    ImportError
+        For ``backend="dask"`` without dask.distributed installed.
+
+    Examples
+    --------
+    >>> short = Scenario().replace(tf=1.0, samples=51)
+    >>> result = sweep("pid", {"ki": [0, 500]}, short, n_jobs=1)
+    >>> len(result), result.column("ki").tolist(), result.column("status").tolist()
+    (2, [0.0, 500.0], ['ok', 'ok'])
+    """
+    import joblib
+
+    law = get_law(law)
+    scenario = Scenario() if scenario is None else scenario
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"scenario must be a Scenario or None, got "
+                             f"{type(scenario).__name__}", field="scenario", value=scenario)
+    parameters, points = sweep_points(grid, scenario)   # bad values fail here, first
+    _send_law_by_value(law)
+    token = uuid.uuid4().hex
+    tasks = (joblib.delayed(run_point)(law, scenario, point, analyze, token)
+             for point in points)
+    started = time.perf_counter()
+    rows, outputs = [], None
+    with _backend(backend):
+        try:
+            with _workers_start_deaf(backend in (None, "loky") and n_jobs != 1):
+                outputs = joblib.Parallel(n_jobs=n_jobs, return_as="generator")(tasks)
+            for row in outputs:
+                rows.append(row)
+                if progress is not None:
+                    progress(len(rows), len(points))
+        except concurrent.futures.BrokenExecutor as err:
+            raise SimulationError(f"the sweep lost a worker process: {_first_line(err)}") \
+                from None
+        except _cluster_failures(backend) as err:
+            raise SimulationError(f"the sweep's Dask cluster failed: {_first_line(err)}") \
+                from None
+        finally:
+            # However the loop ended: an unfinished generator stops (and,
+            # for processes, kills) the workers now, not when collected.
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                if outputs is not None:
+                    outputs.close()
+    grid = _checked_grid(grid) if hasattr(grid, "items") else None
+    return SweepResult(law, scenario, parameters, rows, grid, time.perf_counter() - started)
+
+
+def _first_line(err):
+    lines = str(err).strip().splitlines()
+    return lines[0] if lines else type(err).__name__
+
+
+def stop_workers():
+    """Stop and join the worker processes joblib keeps for the next sweep.
+
+    joblib's process workers (loky's reusable executor) outlive a sweep,
+    so that the next one starts without their start-up cost, and end with
+    the interpreter.  A command that ran a sweep in processes calls this
+    before it exits, so that no worker outlives it even briefly.
+    """
+    from joblib.externals.loky import get_reusable_executor
+
+    get_reusable_executor(reuse=True).shutdown(wait=True)
+
+
+# -- the result ----------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """The rows of a sweep, one per point, in the order of the points.
+
+    Attributes
+    ----------
+    law : Law
+    scenario : Scenario
+        The scenario the points changed.
+    parameters : tuple of str
+        The swept parameters, in the grid's order.
+    rows : list of dict
+        One dict per point, every key of :attr:`columns` in each (NaN, or
+        ``""`` for text, where a run had nothing to say).
+    grid : dict or None
+        ``{parameter: tuple of values}`` of a product sweep; None for a
+        sweep given as a list of points.
+    wall_time : float
+        Seconds the whole sweep took.
+    columns : tuple of str
+        The columns of every row, in order (see the module's table).
+
+    Examples
+    --------
+    >>> short = Scenario().replace(tf=1.0, samples=51)
+    >>> r = sweep("ct", {"kp": [100, 400]}, short, n_jobs=1)
+    >>> r.columns[:4]
+    ('kp', 'max_error', 'max_error_last_half', 'rms_error')
+    >>> (r.column("final_error") < 1e-3).tolist()     # the initial error has died out
+    [True, True]
+    """
+
+    law: Law
+    scenario: Scenario
+    parameters: tuple
+    rows: list = field(repr=False)
+    grid: dict | None = None
+    wall_time: float = 0.0
+
+    def __post_init__(self):
+        columns = list(self.parameters)
+        for row in self.rows:
+            columns += [name for name in row if name not in columns]
+        object.__setattr__(self, "columns", tuple(columns))
+        for row in self.rows:
+            for name in columns:
+                row.setdefault(name, "" if name in _TEXT_COLUMNS else math.nan)
+
+    def __len__(self):
+        return len(self.rows)
+
+    def column(self, name):
+        """The column `name` over all rows, as an array.
+
+        Numbers come as floats (NaN where missing), ``diverged`` as bools,
+        text (``status``, ``reason``) as Python strings.
+        """
+        if name not in self.columns:
+            raise ParameterError(f"no column {name!r} in the sweep{suggest(name, self.columns)}",
+                                 field="column", value=name, allowed=", ".join(self.columns))
+        values = [row[name] for row in self.rows]
+        if name in _TEXT_COLUMNS:
+            return np.array(values, dtype=object)
+        if name == "diverged":
+            return np.array(values, dtype=bool)
+        return np.array(values, dtype=float)
+
+    def to_csv(self, path):
+        """Write the rows to `path` as CSV, atomically, numbers at full precision.
+
+        The header is :attr:`columns`; floats are written with ``repr``
+        (``nan`` where there is none), ``diverged`` as ``True``/``False``.
+        """
+        with atomic_writer(path, newline="") as stream:
+            writer = csv.writer(stream)
+            writer.writerow(self.columns)
+            for row in self.rows:
+                writer.writerow([_cell(row[name]) for name in self.columns])
+        return path
+
+    def to_pandas(self):
+        """The rows as a :class:`pandas.DataFrame` (needs pandas)."""
+        try:
+            import pandas
+        except ImportError:
+            raise ImportError("SweepResult.to_pandas needs pandas, which is not "
+                              "installed: pip install pandas (or use .rows or "
+                              ".to_csv)") from None
+        return pandas.DataFrame(self.rows, columns=list(self.columns))
+
+
+def _cell(value):
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value))
+    if isinstance(value, float):
+        return repr(value)
+    return value
