@@ -157,9 +157,10 @@ def limit_payload(scenario, tau_max=TAU_MAX, high=10.0):
     The torque the reference needs, ``M(q_d) ddq_d + V(q_d, dq_d) + G(q_d)``
     on the arm with the payload, over one cycle; it is affine in the
     payload, so its largest excess over the limit is convex in it and
-    crosses zero once: bisection finds where.
+    crosses zero once: bisection finds where.  0 if even the arm without
+    a payload needs more; infinity if `high` kg still fits.
     """
-    t = np.linspace(0.0, scenario.trajectory.cycle_time, 2001)
+    t = np.linspace(0.0, scenario.trajectory.horizon, 2001)
     q_d, dq_d, ddq_d = scenario.trajectory.desired(t)
     limit = np.asarray(tau_max, dtype=float)[:, None]
 
@@ -170,6 +171,8 @@ def limit_payload(scenario, tau_max=TAU_MAX, high=10.0):
     low = 0.0
     if excess(low) > 0:
         return 0.0
+    if excess(high) <= 0:
+        return math.inf
     for _ in range(60):
         middle = (low + high) / 2
         low, high = (middle, high) if excess(middle) <= 0 else (low, middle)
@@ -183,7 +186,7 @@ def static_payload_error(scenario, payload):
     know of `payload`, the arm moving slowly against Kp (the reference's
     acceleration, about 1 rad/s^2, against Kp = 100 1/s^2).
     """
-    t = np.linspace(0.0, scenario.trajectory.cycle_time, 401)
+    t = np.linspace(0.0, scenario.trajectory.horizon, 401)
     q_d = scenario.trajectory.desired(t)[0]
     model = scenario.controller_model
     heavy = dataclasses.replace(model, payload=payload)
@@ -297,12 +300,13 @@ def payload_figure(curves, limit_at=None):
         style.log_axis(ax.yaxis)
         ax.set_title(title)
         ax.set_xlabel("payload at the tool, unknown to the controller [kg]")
-    if limit_at is not None:
+    if limit_at is not None and math.isfinite(limit_at):
         limited.axvline(limit_at, color="0.3", linestyle=":", linewidth=1.2,
                         label="the reference needs more than the limit")
     free.set_ylabel("steady error: max |e| over the second half [rad]")
-    free.legend(loc="lower right")
-    limited.legend(loc="lower right")
+    for ax in (free, limited):
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="lower right")
     return fig
 
 
@@ -344,6 +348,7 @@ def monte_carlo_figure(results, spread=SPREAD):
 # -- printing and recording --------------------------------------------------------
 
 def error_text(value, diverged=False, width=10):
+    """``" 1.23e-02"``, or ``"diverged"`` for a lost run (or an infinite statistic)."""
     return f"{'diverged' if diverged or not math.isfinite(value) else f'{value:.2e}':>{width}}"
 
 
@@ -383,10 +388,8 @@ def record_payload(args, curves, scenario):
     payload = curves[0]["sweep"].column("payload")
     record(args, "payload_max", payload[-1], "g")
     record(args, "payload_mid", payload[int(np.argmin(np.abs(payload - payload[-1] / 2)))], "g")
-    record(args, "payload_step", payload[1] - payload[0], "g")
     record(args, "payload_points", len(payload), "d")
     record(args, "backcalc_gain", scenario.backcalc_gain, "g")
-    record(args, "kp", scenario.kp, "g")
 
 
 def record_monte_carlo(args, statistics):
@@ -401,21 +404,22 @@ def record_monte_carlo(args, statistics):
 
 # -- the command -------------------------------------------------------------------
 
-def _positive_int(text):
+def _whole_number(text):
     try:
-        value = int(text)
+        return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+
+
+def _positive_int(text):
+    value = _whole_number(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
     return value
 
 
 def _jobs(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    value = _whole_number(text)
     if value == 0:
         raise argparse.ArgumentTypeError("must not be 0 (1: in this process, "
                                          "N: N processes, -1: one per CPU)")
@@ -423,10 +427,7 @@ def _jobs(text):
 
 
 def _seed(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    value = _whole_number(text)
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
     return value
@@ -484,12 +485,11 @@ def run(args):
     draws = args.draws or (QUICK_DRAWS if args.quick else DRAWS)
     record = _common.record
     with dask_backend(args.dask, args.jobs) as backend:
-        jobs = -1 if backend == "dask" and args.jobs < 0 else args.jobs
-        curves = payload_study(scenario, payloads, n_jobs=jobs, backend=backend)
+        curves = payload_study(scenario, payloads, n_jobs=args.jobs, backend=backend)
         points = monte_carlo_points(draws, args.random_seed)
-        results = monte_carlo_study(scenario, points, n_jobs=jobs, backend=backend)
+        results = monte_carlo_study(scenario, points, n_jobs=args.jobs, backend=backend)
 
-    print(f"runs of {args.tf:g} s, {scenario.samples} samples, LSODA at "
+    print(f"runs of {args.tf:g} s, {scenario.samples} samples, {scenario.method} at "
           f"rtol = atol = {record(args, 'tolerance', TOLERANCE, 'g')}; steady error = "
           f"max |e| over t >= {record(args, 'half', args.tf / 2, 'g')} s")
     record(args, "tf", args.tf, "g")
@@ -500,9 +500,9 @@ def run(args):
     at = limit_payload(scenario)
     print(f"   the reference needs more torque than the limit from a payload of "
           f"{record(args, 'limit_payload', at, '.2f')} kg")
-    for payload in (payloads[-1],):
-        print(f"   computed torque's static estimate max |M0^-1 (G - G0)| / Kp at "
-              f"{payload:g} kg: {record(args, 'static_estimate', static_payload_error(scenario, payload), '.3f')} rad")
+    estimate = static_payload_error(scenario, payloads[-1])
+    print(f"   computed torque's static estimate max |M0^-1 (G - G0)| / Kp at "
+          f"{payloads[-1]:g} kg: {record(args, 'static_estimate', estimate, '.3f')} rad")
     print("   steady error [rad]:")
     print_payload_table(curves, QUICK_PAYLOADS)
     record_payload(args, curves, scenario)
@@ -535,6 +535,9 @@ def main():
     args = _common.arguments(__doc__, "robustness", tf=TF, extra=options)
     try:
         run(args)
+    except tc.ParameterError as err:       # say, a --tf beyond what a scenario takes
+        print(f"robustness: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
     except tc.SimulationError as err:
         raise SystemExit(f"robustness: {err}") from None
     except KeyboardInterrupt:

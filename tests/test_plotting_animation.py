@@ -145,3 +145,20 @@ def test_a_hand_made_result_animates_too(tmp_path):
                            tool_desired=real.tool_desired, law=real.law,
                            scenario=real.scenario, diverged=False, diverged_at=None)
     assert save_arm_gif(fake, tmp_path / "fake.gif") == 20
+
+
+def test_a_long_runs_trail_is_drawn_with_a_bounded_number_of_points():
+    """30000 samples: the trail up to the last one is at most TRAIL_POINTS + 1 points."""
+    real = tc.simulate("ct", tf=0.5, samples=51)
+    t = np.linspace(0.0, 300.0, 30000)
+    q = 0.1 * np.vstack([np.sin(np.pi * t), np.cos(np.pi * t)])
+    arm = real.scenario.arm
+    fake = SimpleNamespace(t=t, q=q, q_desired=q, tool=tc.tool_position(q, arm),
+                           tool_desired=tc.tool_position(q, arm), law=real.law,
+                           scenario=real.scenario, diverged=False, diverged_at=None)
+    stage = animation._Stage(fake)
+    stage.draw(len(t) - 1)
+    x, y = stage.artists["close_trail"].get_data()
+    assert len(x) <= animation.TRAIL_POINTS + 1
+    assert (x[-1], y[-1]) == tuple(fake.tool[:, -1])
+    assert x[0] == fake.tool[0, 0]

@@ -70,18 +70,32 @@ def _tick_label_boxes(ax, axis, renderer):
 PLANE_FIGURES = [name for name in run.FIGURES if not name.startswith("tool")]
 
 
-@pytest.mark.parametrize("law,name", list(itertools.product(("ct", "ct-gravity"),
-                                                             PLANE_FIGURES)))
-def test_no_two_tick_labels_overlap(runs, law, name):
-    """Issue 12: the phase planes of ct and ct-gravity printed "-0.100-0.075-0.050"."""
-    fig = run.FIGURES[name](runs[law])
+def _check_tick_labels(fig, what):
+    """No two tick labels of an axis overlap, and none leaves the page."""
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
+    page = fig.bbox
     for ax in fig.axes:
         for axis in ("x", "y"):
             boxes = _tick_label_boxes(ax, axis, renderer)
             assert not _overlaps(boxes, horizontal=axis == "x"), \
-                f"{name}: {axis} tick labels overlap in {ax.get_title()!r}"
+                f"{what}: {axis} tick labels overlap in {ax.get_title()!r}"
+            for box in boxes:
+                assert page.x0 - 1 <= box.x0 and box.x1 <= page.x1 + 1, (what, axis, box)
+                assert page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1, (what, axis, box)
+
+
+@pytest.mark.parametrize("law,name", list(itertools.product(("ct", "ct-gravity"),
+                                                             PLANE_FIGURES)))
+def test_no_two_tick_labels_overlap(runs, law, name):
+    """Issue 12: the phase planes of ct and ct-gravity printed "-0.100-0.075-0.050"."""
+    _check_tick_labels(run.FIGURES[name](runs[law]), name)
+
+
+@pytest.mark.parametrize("log", [False, True])
+def test_no_two_tick_labels_overlap_in_the_comparison(runs, log):
+    fig = plotting.comparison_errors_figure([runs["ct"], runs["ct-gravity"]], log=log)
+    _check_tick_labels(fig, "comparison")
 
 
 def test_the_phase_plane_has_few_enough_ticks_for_its_labels(runs):
@@ -368,7 +382,7 @@ def test_a_wound_up_command_is_drawn_off_the_scale_with_its_peak(limited):
     assert high <= 1.25 * max(30.0, applied) + 1e-9 and low >= -1.25 * max(30.0, applied) - 1e-9
     labels = [line.get_label() for line in ax.get_lines() if "commanded" in line.get_label()]
     peak = np.abs(wound_up.tau_cmd[0]).max()
-    assert labels[0] == rf"commanded $\tau_{{cmd,1}}$" + f"\n(up to {peak:.3g} N m)"
+    assert labels[0] == "commanded $\\tau_{cmd,1}$" + f"\n(up to {peak:.3g} N m)"
     np.testing.assert_array_equal(
         [line for line in ax.get_lines() if line.get_label() == labels[0]][0].get_ydata(),
         wound_up.tau_cmd[0])

@@ -68,7 +68,8 @@ def test_relevant_changes_leave_out_solver_settings_and_unused_gains():
     ({"initial_state.q": [0.2, 0.0]}, "q(0) = (0.2, 0) rad"),
     ({"trajectory.kind": "quintic", "trajectory.duration": 2.0},
      "trajectory quintic, duration = 2 s"),
-    ({"actuators.tau_max": [30.0, 10.0]}, "actuators.tau_max = (30, 10) N m"),
+    ({"actuators.tau_max": [30.0, 10.0]}, "tau_max = (30, 10) N m"),
+    ({"control.mode": "x"}, "control.mode = x"),
 ])
 def test_changes_read_as_words_with_units(changes, text):
     assert style.describe_changes(changes) == text
@@ -117,3 +118,56 @@ def test_log_axis_labels_few_decades_and_no_minor_ticks_between():
     minors = [t for t in ax.yaxis.get_minorticklocs() if low <= t <= high]
     mantissas = {round(t / 10 ** np.floor(np.log10(t)), 6) for t in minors}
     assert mantissas <= {2.0, 5.0}
+
+
+def _inside(box, page):
+    return (page.x0 - 1 <= box.x0 and box.x1 <= page.x1 + 1
+            and page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1)
+
+
+@pytest.mark.parametrize("direct_title", [False, True])
+def test_the_margin_layout_keeps_every_label_legend_and_title_on_the_page(direct_title,
+                                                                           tmp_path):
+    """A 2 x 2 grid with wide tick labels, legends beside and below, a long title."""
+    fig, axes = style.new_figure(2, 2, size=(9.0, 6.0))
+    for k, ax in enumerate(axes):
+        ax.plot(np.linspace(0, 10, 50), np.linspace(-0.123456, 123456.0 * k, 50),
+                label="a rather long legend label")
+        ax.set_xlabel("time $t$ [s]")
+        ax.set_ylabel("a value $v$ [units]")
+        ax.set_title(f"panel {k}\nin two lines")
+    style.legend_outside(axes[1])
+    style.legend_outside(axes[2], "below")
+    title = "A figure title\nof two lines\nand a third"
+    if direct_title:
+        fig.suptitle(title)
+    else:
+        style.set_suptitle(fig, title)
+    style.save_figure(fig, tmp_path / "grid.png")
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    frames = [ax.get_window_extent(renderer) for ax in axes]
+    for ax, frame in zip(axes, frames):
+        assert _inside(ax.get_tightbbox(renderer), page), ax.get_title()
+    # No axes' labels run into a neighbour's frame.
+    for k, ax in enumerate(axes):
+        box = ax.get_tightbbox(renderer)
+        for j, other in enumerate(frames):
+            if j != k:
+                overlap_x = min(box.x1, other.x1) - max(box.x0, other.x0)
+                overlap_y = min(box.y1, other.y1) - max(box.y0, other.y0)
+                assert overlap_x <= 1 or overlap_y <= 1, (k, j)
+    top_of_axes = max(frame.y1 for frame in frames)
+    if not direct_title:
+        assert fig._suptitle.get_window_extent(renderer).y0 >= top_of_axes
+    # The layout engine is back after saving, for a later draw or save.
+    assert isinstance(fig.get_layout_engine(), style.MarginLayout)
+
+
+def test_a_run_stopped_by_its_budget_says_so_and_ends_its_time_axis_there():
+    result = tc.simulate("pid", max_steps=300)
+    assert result.status == "stopped" and not result.diverged
+    title = style.figure_title("Joint angles", result)
+    assert f"stopped at t = {result.t[-1]:.3g} s: the solver is taking very small steps" \
+        in title.replace("\n", " ")
+    assert style.end_time(result) == result.t[-1] < result.scenario.tf

@@ -28,7 +28,8 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from .style import JOINT_STYLES, log_axis, new_figure, save_figure, scenario_note, styled
+from .style import (JOINT_STYLES, log_axis, new_figure, save_figure, scenario_note, styled,
+                    wrap_list)
 
 __all__ = ["pole_map", "bode_figure", "nyquist_figure", "margins_figure",
            "ki_sweep_figure", "save_analysis_figures", "save_figures", "FIGURE_NAMES",
@@ -61,7 +62,7 @@ def _frozen(analysis):
 def _title(analysis, what):
     title = f"Law {analysis.law.name} ({analysis.law.title}): {what}"
     note = scenario_note(analysis.scenario, analysis.law)
-    return f"{title}\n{note}" if note else title
+    return "\n".join([title, *wrap_list(note, 90)]) if note else title
 
 
 def _zoom_window(poles, centre, fraction=0.25):
@@ -360,7 +361,7 @@ def ki_sweep_figure(analysis):
                 markersize=9, linestyle="none",
                 color="#1a9850" if check.converging else "#d73027",
                 label=f"simulation at Ki = {check.ki:g}: {check.verdict}")
-    ax.set_xlabel("integral gain Ki [1/s^3]")
+    ax.set_xlabel("integral gain Ki [1/s³]")
     ax.set_ylabel("largest real part of the poles [1/s]")
     ax.set_title(_title(analysis, f"stability against Ki (Kp = {sweep.kp:g}, Kv = {sweep.kv:g})"))
     ax.legend(loc="best", fontsize="small")

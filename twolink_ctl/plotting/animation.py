@@ -54,6 +54,9 @@ MIN_FRAMES = 20
 #: the size of the file.
 MAX_FRAMES = 600
 
+#: At most this many points of a tool trail are drawn per frame.
+TRAIL_POINTS = 3000
+
 #: The figure of the animation [inches]; at :data:`~.style.DPI` a GIF of
 #: 1000 x 540 pixels.
 FIGURE_SIZE = (10.0, 5.4)
@@ -190,11 +193,10 @@ class _Stage:
     def draw(self, k):
         """Show sample `k`; return the artists that changed."""
         result, arm = self.result, self.result.scenario.arm
-        tool, tool_desired = self.tool, self.tool_desired
+        trail = self._trail(k)
         for name in ("whole", "close"):
-            self.artists[f"{name}_trail"].set_data(tool[0, :k + 1], tool[1, :k + 1])
-            self.artists[f"{name}_desired_trail"].set_data(tool_desired[0, :k + 1],
-                                                           tool_desired[1, :k + 1])
+            self.artists[f"{name}_trail"].set_data(*self.tool[:, trail])
+            self.artists[f"{name}_desired_trail"].set_data(*self.tool_desired[:, trail])
             self.artists[f"{name}_pose"].set_data(*_pose(result.q[:, k], arm))
             self.artists[f"{name}_desired_pose"].set_data(
                 *_pose(result.q_desired[:, k], arm))
@@ -203,6 +205,15 @@ class _Stage:
             text += f"  ({self.speed:.3g}x speed)"
         self.clock.set_text(text)
         return [*self.artists.values(), self.clock]
+
+    def _trail(self, k):
+        """Samples 0..k of the tool trails, at most :data:`TRAIL_POINTS` of them.
+
+        A long run's trail, drawn whole at every frame, would make each frame
+        cost more than the last; a few thousand points draw the same line.
+        """
+        step = max(1, len(self.result.t) // TRAIL_POINTS)
+        return np.append(np.arange(0, k, step), k)
 
     def freeze_layout(self):
         """Lay the figure out once; the frames then skip the layout engine.

@@ -27,13 +27,11 @@ pd-gravity: PD + gravity, no feed-forward, Kp = 400, Kv = 40
 
 from __future__ import annotations
 
-import textwrap
-
 import numpy as np
 
 from .style import (TIME_LABEL, describe_changes, distinct_styles, end_time,
                     legend_outside, log_axis, new_figure, relevant_changes, set_suptitle,
-                    styled)
+                    sparse_ticks, styled, wrap_list)
 
 __all__ = ["comparison_errors_figure", "run_labels", "run_styles", "shared_changes",
            "parameters", "differing_keys"]
@@ -58,13 +56,7 @@ def parameters(result):
     present: the arm the controller believes), without the solver settings
     (``simulation.*``) and the gains the law does not use.
     """
-    scenario = result.scenario
-    try:
-        table = _flat(scenario.to_dict(complete=True))
-    except TypeError:  # a scenario whose to_dict has no `complete`
-        table = _flat(scenario.to_dict())
-        if "model.m1" not in table:
-            table.update({f"model.{k}": v for k, v in _flat(scenario.arm.to_dict()).items()})
+    table = _flat(result.scenario.to_dict(complete=True))
     gains = getattr(result.law, "gain_names", ("kp", "kv", "ki"))
     return {key: value for key, value in table.items()
             if not key.startswith("simulation.")
@@ -189,6 +181,7 @@ def comparison_errors_figure(results, log=None, labels=None):
             log_axis(ax.yaxis)
         else:
             ax.axhline(0.0, color="black", linewidth=0.8, zorder=1)
+            sparse_ticks(ax.yaxis, 6)
         ax.set_ylabel(f"$|e_{n}|$ [rad]" if log else f"$e_{n} = q_{{d{n}}} - q_{n}$ [rad]")
         ax.set_title(f"joint {n}")
         ax.set_xlim(0.0, max((end_time(r) for r in results), default=1.0))
@@ -199,6 +192,6 @@ def comparison_errors_figure(results, log=None, labels=None):
         len(results) else f"Tracking error by control law ({scale})"
     common = describe_changes(shared_changes(results))
     if common:
-        title += "\n" + "\n".join(textwrap.wrap(f"every run, not Example 3.4-1: {common}", 72))
+        title += "\n" + "\n".join(wrap_list(f"every run, not Example 3.4-1: {common}"))
     set_suptitle(fig, title)
     return fig

@@ -30,6 +30,7 @@ still runs at every draw of a figure shown on screen.
 
 from __future__ import annotations
 
+import matplotlib
 from matplotlib.layout_engine import LayoutEngine
 from matplotlib.legend import Legend
 
@@ -61,13 +62,20 @@ class MarginLayout(LayoutEngine):
             self._params["pad"] = pad
 
     def execute(self, fig):
-        renderer = fig.canvas.get_renderer()
-        to_inches = 1.0 / fig.dpi
-        pad = self._params["pad"] / 72.0
+        if not hasattr(fig.canvas, "get_renderer"):  # a canvas that does not measure text
+            return
         grid = _grid(fig)
         if grid is None:
             return
-        gridspec, placed = grid
+        # Twice: tick labels depend on the axes' size (a longer axis gets more
+        # ticks, with more digits), which the first placement changes.
+        for _ in range(2):
+            self._place(fig, *grid)
+
+    def _place(self, fig, gridspec, placed):
+        renderer = fig.canvas.get_renderer()
+        to_inches = 1.0 / fig.dpi
+        pad = self._params["pad"] / 72.0
         nrows, ncols = gridspec.get_geometry()
         left, right = [0.0] * ncols, [0.0] * ncols
         top, bottom = [0.0] * nrows, [0.0] * nrows
@@ -83,6 +91,13 @@ class MarginLayout(LayoutEngine):
             head = self.suptitle.get_window_extent(renderer).height * to_inches + pad
             self.suptitle.set_y(1.0 - (pad / 2) / height)
             self.suptitle.set_verticalalignment("top")
+        elif getattr(fig, "get_suptitle", lambda: "")():
+            # A title given by fig.suptitle() directly: matplotlib puts its
+            # top at 98 % of the height, in the figure title's font size.
+            scratch = _scratch(fig)
+            scratch.set_fontsize(matplotlib.rcParams["figure.titlesize"])
+            scratch.set_text(fig.get_suptitle())
+            head = scratch.get_window_extent(renderer).height * to_inches + 0.02 * height
         xs = _spans(width, left, right, gridspec.get_width_ratios(), pad, 0.0)
         ys = _spans(height, top, bottom, gridspec.get_height_ratios(), pad, head)
         for ax, rows, cols in placed:
@@ -112,17 +127,19 @@ def _spans(total, before, after, ratios, pad, head):
     """Start and end [inches] of each cell along one direction of the grid.
 
     `before` and `after` are the margins each cell needs on its two sides;
-    `head` is extra room before the first cell (the figure title).
+    `head` is extra room before the first cell (the figure title).  Cells
+    are `pad` from the page's edges and twice that from each other.
     """
     ratios = list(ratios) if ratios is not None else [1.0] * len(before)
-    free = total - head - pad - sum(before) - sum(after) - pad * len(before)
+    gaps = pad + 2 * pad * (len(before) - 1)
+    free = total - head - gaps - sum(before) - sum(after)
     scale = max(free, 0.1 * total) / sum(ratios)
     spans, at = [], head + pad / 2
     for b, a, ratio in zip(before, after, ratios):
         start = at + b
         end = start + ratio * scale
         spans.append((start, end))
-        at = end + a + pad
+        at = end + a + 2 * pad
     return spans
 
 
@@ -147,8 +164,9 @@ def _tick_labels(axis):
 
 
 def _labels_shown(axis, side):
-    params = axis.get_tick_params(which="major")
-    return params.get(side, True)
+    """Whether `axis` shows its tick labels on `side` (``"labelleft"``, ``"labelbottom"``)."""
+    get = getattr(axis, "get_tick_params", None)   # matplotlib >= 3.7
+    return True if get is None else get(which="major").get(side, True)
 
 
 def _string_extent(text, string, renderer):
@@ -190,9 +208,12 @@ def _margins(ax, renderer):
     strings, formatter = _tick_labels(ax.yaxis)
     sample = ax.yaxis.get_major_ticks(1)[0].label1
     if _labels_shown(ax.yaxis, "labelleft") and any(strings):
-        need["left"] += max(_string_extent(sample, s, renderer)[0] for s in strings if s) + tick
-    need["left"] += _text_height(ax.yaxis.label, renderer) and \
-        ax.yaxis.label.get_window_extent(renderer).width + label_pad
+        extents = [_string_extent(sample, s, renderer) for s in strings if s]
+        need["left"] += max(w for w, _ in extents) + tick
+        # The top label is centred on the axes' edge: half of it sticks out.
+        need["top"] = max(need["top"], max(h for _, h in extents) / 2)
+    if ax.yaxis.label.get_visible() and ax.yaxis.label.get_text():
+        need["left"] += ax.yaxis.label.get_window_extent(renderer).width + label_pad
     offset = formatter.get_offset() if hasattr(formatter, "get_offset") else ""
     if offset:
         need["top"] += _string_extent(ax.yaxis.offsetText, offset, renderer)[1] + label_pad
@@ -201,8 +222,10 @@ def _margins(ax, renderer):
         strings, _ = _tick_labels(ax.xaxis)
         sample = ax.xaxis.get_major_ticks(1)[0].label1
         if any(strings):
-            need["bottom"] += max(_string_extent(sample, s, renderer)[1]
-                                  for s in strings if s) + tick
+            extents = [_string_extent(sample, s, renderer) for s in strings if s]
+            need["bottom"] += max(h for _, h in extents) + tick
+            # The last label is centred on the axes' right edge.
+            need["right"] = max(need["right"], max(w for w, _ in extents) / 2)
         if ax.xaxis.label.get_text():
             need["bottom"] += _text_height(ax.xaxis.label, renderer) + label_pad
     # The title above.

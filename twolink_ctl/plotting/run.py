@@ -140,8 +140,8 @@ def spans_decades(result, factor=DECADES_FACTOR):
     """Whether ``max |e|`` exceeds ``factor`` times ``max |e|`` over the second half.
 
     Then a linear axis shows the start and hides the steady error: ``ct``
-    and ``ct-gravity`` look the same on it, their steady errors differ by
-    nine decades.
+    and ``ct-gravity`` look the same on it, though their steady errors
+    differ by several decades.
     """
     if not len(result.t):
         return False
@@ -457,7 +457,13 @@ def summary_figure(result):
     _start_marker(path, x[:1], y[:1], "start")
     path.set_xlabel("tool $x$ [m]")
     path.set_ylabel("tool $y$ [m]")
-    path.set_title("tool path in the plane (axes not to scale)")
+    spans = np.ptp(np.hstack([result.tool, result.tool_desired]), axis=1)
+    if spans.min() > 0 and spans.max() / spans.min() < 4:
+        # Comparable extents (a circle, say): draw the path to scale.
+        path.set_aspect("equal", adjustable="datalim")
+        path.set_title("tool path in the plane")
+    else:
+        path.set_title("tool path in the plane (axes not to scale)")
     sparse_ticks(path.xaxis, 4)
     legend_outside(path, "center left")
 

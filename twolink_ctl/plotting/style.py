@@ -49,7 +49,7 @@ __all__ = [
     "law_style", "distinct_styles", "figure_title", "scenario_note", "describe_changes",
     "relevant_changes", "end_time", "new_figure", "new_figure_3d", "pyplot_figures",
     "styled", "save_figure", "set_suptitle", "MarginLayout", "sparse_ticks", "log_axis",
-    "power_of_ten_label", "legend_outside", "TIME_LABEL", "PNG_COMPRESSION",
+    "power_of_ten_label", "legend_outside", "wrap_list", "TIME_LABEL", "PNG_COMPRESSION",
 ]
 
 #: Resolution of every raster figure [dots per inch]: an 8-inch-wide figure
@@ -87,8 +87,8 @@ PALETTE = (
 LAW_STYLES = {name: PALETTE[k] for k, name in
               enumerate(("ct", "ct-gravity", "pd-gravity", "pid", "pd"))}
 
-#: zlib level of PNG files: 1 writes them three times faster than
-#: matplotlib's 6, for files about 5 % larger.
+#: zlib level of PNG files: 1 encodes them in about two thirds of the time
+#: of matplotlib's 6, for files about 5 % larger.
 PNG_COMPRESSION = 1
 
 TIME_LABEL = "time $t$ [s]"
@@ -161,32 +161,12 @@ def distinct_styles(laws):
 # -- what a title says -----------------------------------------------------------
 
 #: Units of the model-file keys, for the "not Example 3.4-1" note.
-_UNITS = {"m1": "kg", "m2": "kg", "a1": "m", "a2": "m", "g": "m/s^2", "payload": "kg",
+_UNITS = {"m1": "kg", "m2": "kg", "a1": "m", "a2": "m", "g": "m/s²", "payload": "kg",
           "q": "rad", "dq": "rad/s", "amplitude": "rad", "period": "s", "start": "rad",
           "end": "rad", "duration": "s", "center": "m", "radius": "m", "tau_max": "N m",
           "viscous": "N m s/rad", "coulomb": "N m"}
 _GAIN_SYMBOLS = {"kp": "Kp", "kv": "Kv", "ki": "Ki"}
 _STATE_SYMBOLS = {"q": "q(0)", "dq": "dq(0)"}
-
-
-def _changes_of(scenario):
-    changes = getattr(scenario, "changes", None)
-    if callable(changes):
-        return dict(changes())
-    # A scenario without changes(): compare its model-file tables directly.
-    from ..scenario import Scenario
-
-    def flat(table, prefix=""):
-        out = {}
-        for key, value in table.items():
-            if isinstance(value, dict):
-                out.update(flat(value, f"{prefix}{key}."))
-            else:
-                out[f"{prefix}{key}"] = value
-        return out
-
-    mine, theirs = flat(scenario.to_dict()), flat(Scenario().to_dict())
-    return {k: v for k, v in mine.items() if theirs.get(k) != v}
 
 
 def relevant_changes(scenario, law=None):
@@ -209,7 +189,7 @@ def relevant_changes(scenario, law=None):
 
         gains = getattr(get_law(law), "gain_names", None)
     changes = {}
-    for key, value in _changes_of(scenario).items():
+    for key, value in scenario.changes().items():
         section, _, name = key.partition(".")
         if section == "simulation":
             continue
@@ -257,6 +237,32 @@ def describe_changes(changes):
     return ", ".join(parts)
 
 
+def wrap_list(text, width=None):
+    """Lines of at most about `width` characters, broken only after a comma of `text`.
+
+    Commas inside parentheses (a vector value) do not count, so no
+    ``"key = value"`` is split.
+
+    >>> wrap_list("not Example 3.4-1: Kp = 400, center = (1.2, 0.3) m, Ki = 9", 35)
+    ['not Example 3.4-1: Kp = 400,', 'center = (1.2, 0.3) m, Ki = 9']
+    """
+    width = _NOTE_WIDTH if width is None else width
+    pieces, depth, start = [], 0, 0
+    for k, char in enumerate(text):
+        depth += {"(": 1, ")": -1}.get(char, 0)
+        if char == "," and depth == 0:
+            pieces.append(text[start:k + 1])
+            start = k + 1
+    pieces.append(text[start:])
+    lines = [""]
+    for piece in pieces:
+        if lines[-1] and len(lines[-1]) + len(piece) > width:
+            lines.append(piece.strip())
+        else:
+            lines[-1] = (lines[-1] + piece) if lines[-1] else piece.strip()
+    return [line.rstrip() for line in lines if line.strip()]
+
+
 def scenario_note(scenario, law=None):
     """``"not Example 3.4-1: Ki = 2000"``, or ``""`` for Lewis's own scenario.
 
@@ -302,10 +308,10 @@ def figure_title(what, result):
     lines = [f"{what}, {law}" if len(what) + len(law) <= _TITLE_WIDTH else f"{what}\n{law}"]
     note = scenario_note(result.scenario, result.law)
     if note:
-        lines += textwrap.wrap(note, _NOTE_WIDTH)
+        lines += wrap_list(note)
     stop = _stop_note(result)
     if stop:
-        lines.append(stop)
+        lines += textwrap.wrap(stop, _NOTE_WIDTH)
     return "\n".join(lines)
 
 
@@ -344,7 +350,7 @@ def pyplot_figures():
     """Inside the block, figures are made by pyplot, so ``plt.show()`` shows them.
 
     Outside it they are plain :class:`~matplotlib.figure.Figure` objects on
-    an Agg canvas: cheaper, safe in threads, and never left open.
+    an Agg canvas: cheaper, registered nowhere, and never left open.
     """
     token = _PYPLOT.set(True)
     try:
