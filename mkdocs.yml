@@ -93,5 +93,6 @@ nav:
       - Sweeps: api/sweeps.md
       - Scenarios and model files: api/scenario.md
       - Analysis: api/analysis.md
+      - Reports: api/report.md
       - Figures: api/plotting.md
       - Command line: api/cli.md
