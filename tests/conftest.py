@@ -1,6 +1,16 @@
 import os
+import signal
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# A background job of a non-interactive shell (nohup, `cmd &`) starts with
+# SIGINT (and SIGHUP) ignored, and the commands the tests start would
+# inherit that and, rightly, keep ignoring them.  The signal tests need what
+# a terminal gives: Python's own Ctrl-C handler (which children do not
+# inherit: they start with the default) and the default SIGHUP.
+signal.signal(signal.SIGINT, signal.default_int_handler)
+if hasattr(signal, "SIGHUP"):
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
 
 import numpy as np
 import pytest

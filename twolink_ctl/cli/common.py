@@ -44,12 +44,12 @@ from .console import Column, Console, ProgressBar, Table, format_number
 from .output import RECORD_NAME, RUN_STATUSES, FileWriter, OutputRun, versions
 from .stop import (EXIT_FAILED, EXIT_HANGUP, EXIT_INTERRUPTED, EXIT_OK,
                    EXIT_TERMINATED, EXIT_USAGE, Interrupted, UsageError,
-                   run, signals_deferred)
+                   run, run_quietly, signals_deferred)
 
 __all__ = [
     # how a run ends (stop.py, output.py)
     "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
-    "EXIT_HANGUP", "UsageError", "Interrupted", "run", "signals_deferred",
+    "EXIT_HANGUP", "UsageError", "Interrupted", "run", "run_quietly", "signals_deferred",
     "exit_status", "describe_exception", "OutputRun", "FileWriter", "RECORD_NAME", "RUN_STATUSES", "versions",
     # where it talks (console.py)
     "Console", "Table", "Column", "ProgressBar", "format_number",

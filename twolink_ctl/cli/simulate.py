@@ -507,12 +507,7 @@ def main(argv=None):
     Returns the exit status (see :mod:`twolink_ctl.cli.stop`) instead of
     raising :class:`SystemExit`, so it can be called from Python and tests.
     """
-    parser = build_parser()
-    with warnings.catch_warnings():
-        # NumPy's and matplotlib's warnings are not for a student's
-        # terminal; the solver's advice is reported by run_law.
-        warnings.simplefilter("ignore")
-        return common.run(parser, lambda args: run_command(args, parser, argv), argv)
+    return common.run_quietly(build_parser, run_command, argv)
 
 
 if __name__ == "__main__":

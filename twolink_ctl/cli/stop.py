@@ -32,6 +32,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 
 from .._startup import restore_interrupts
 from ..errors import ParameterError, SimulationError
@@ -206,3 +207,16 @@ def run(parser, body, argv=None):
         except BrokenPipeError:
             _quiet_stdout()
             return EXIT_OK
+
+
+
+def run_quietly(build_parser, run_command, argv=None):
+    """:func:`run` of a command whose Python warnings are not for the terminal.
+
+    NumPy's and matplotlib's warnings are not for a student's terminal;
+    what a user must know (the solver's advice) the command reports itself.
+    """
+    parser = build_parser()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return run(parser, lambda args: run_command(args, parser, argv), argv)

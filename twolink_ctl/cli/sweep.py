@@ -19,7 +19,6 @@ import math
 import os
 import sys
 import time
-import warnings
 
 import numpy as np
 
@@ -566,11 +565,7 @@ def main(argv=None):
     Returns the exit status (see :mod:`twolink_ctl.cli.stop`) instead of
     raising :class:`SystemExit`, so it can be called from Python and tests.
     """
-    parser = build_parser()
-    with warnings.catch_warnings():
-        # NumPy's and matplotlib's warnings are not for a student's terminal.
-        warnings.simplefilter("ignore")
-        return common.run(parser, lambda args: run_command(args, parser, argv), argv)
+    return common.run_quietly(build_parser, run_command, argv)
 
 
 if __name__ == "__main__":

@@ -88,7 +88,6 @@ def _rest_reading(analysis):
     """What the rest poles are, read off the law's damping and stiffness."""
     dynamics = analysis.rest_dynamics
     textbook = analysis.textbook_polynomial()
-    poles = analysis.rest.poles[0]
     integral = dynamics.integral_stiffness is not None
     if textbook is not None:
         coefficients, names = textbook
