@@ -363,7 +363,7 @@ def add_scenario_arguments(parser):
                         help="budget of right-hand-side evaluations per run; a "
                              "run that needs more stops with what it has "
                              "(exit status 1), >= 100 (default: the model "
-                             f"file's, else {MAX_STEPS:,})".replace(",", " "))
+                             f"file's, else {MAX_STEPS:_})".replace("_", " "))
 
 
 def _trajectory(args, scenario):
