@@ -1,0 +1,124 @@
+"""What a sweep returns: :class:`SweepResult`, its rows, their CSV and DataFrame.
+
+:func:`twolink_ctl.sweep` builds it; the columns are tabulated in
+:mod:`twolink_ctl.sweeps`.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ParameterError
+from .files import atomic_writer
+from .laws import Law
+from .scenario import Scenario
+from .validation import suggest
+
+__all__ = ["SweepResult", "TEXT_COLUMNS"]
+
+#: The columns that hold text; every other one holds numbers (or bools).
+TEXT_COLUMNS = ("status", "reason")
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """The rows of a sweep, one per point, in the order of the points.
+
+    Attributes
+    ----------
+    law : Law
+    scenario : Scenario
+        The scenario the points changed.
+    parameters : tuple of str
+        The swept parameters, in the grid's order.
+    rows : list of dict
+        One dict per point, every key of :attr:`columns` in each (NaN, or
+        ``""`` for text, where a run had nothing to say).
+    grid : dict or None
+        ``{parameter: tuple of values}`` of a product sweep; None for a
+        sweep given as a list of points.
+    wall_time : float
+        Seconds the whole sweep took.
+    columns : tuple of str
+        The columns of every row, in order (see the module's table).
+
+    Examples
+    --------
+    >>> import twolink_ctl as tc
+    >>> short = tc.Scenario().replace(tf=1.0, samples=51)
+    >>> r = tc.sweep("ct", {"kp": [100, 400]}, short, n_jobs=1)
+    >>> r.columns[:4]
+    ('kp', 'max_error', 'max_error_last_half', 'rms_error')
+    >>> (r.column("final_error") < 1e-3).tolist()     # the initial error has died out
+    [True, True]
+    """
+
+    law: Law
+    scenario: Scenario
+    parameters: tuple
+    rows: list = field(repr=False)
+    grid: dict | None = None
+    wall_time: float = 0.0
+
+    def __post_init__(self):
+        columns = list(self.parameters)
+        for row in self.rows:
+            columns += [name for name in row if name not in columns]
+        object.__setattr__(self, "columns", tuple(columns))
+        for row in self.rows:
+            for name in columns:
+                row.setdefault(name, "" if name in TEXT_COLUMNS else math.nan)
+
+    def __len__(self):
+        return len(self.rows)
+
+    def column(self, name):
+        """The column `name` over all rows, as an array.
+
+        Numbers come as floats (NaN where missing), ``diverged`` as bools,
+        text (``status``, ``reason``) as Python strings.
+        """
+        if name not in self.columns:
+            raise ParameterError(f"no column {name!r} in the sweep{suggest(name, self.columns)}",
+                                 field="column", value=name, allowed=", ".join(self.columns))
+        values = [row[name] for row in self.rows]
+        if name in TEXT_COLUMNS:
+            return np.array(values, dtype=object)
+        if name == "diverged":
+            return np.array(values, dtype=bool)
+        return np.array(values, dtype=float)
+
+    def to_csv(self, path):
+        """Write the rows to `path` as CSV, atomically, numbers at full precision.
+
+        The header is :attr:`columns`; floats are written with ``repr``
+        (``nan`` where there is none), ``diverged`` as ``True``/``False``.
+        """
+        with atomic_writer(path, newline="") as stream:
+            writer = csv.writer(stream)
+            writer.writerow(self.columns)
+            for row in self.rows:
+                writer.writerow([_cell(row[name]) for name in self.columns])
+        return path
+
+    def to_pandas(self):
+        """The rows as a :class:`pandas.DataFrame` (needs pandas)."""
+        try:
+            import pandas
+        except ImportError:
+            raise ImportError("SweepResult.to_pandas needs pandas, which is not "
+                              "installed: pip install pandas (or use .rows or "
+                              ".to_csv)") from None
+        return pandas.DataFrame(self.rows, columns=list(self.columns))
+
+
+def _cell(value):
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value))
+    if isinstance(value, float):
+        return repr(value)
+    return value
