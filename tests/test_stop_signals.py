@@ -131,3 +131,33 @@ def test_an_inherited_ignored_sigint_stays_ignored(tmp_path):
     assert (process.returncode, stderr) == (0, "")
     assert "wrote 2 files" in stdout
     assert json.loads((tmp_path / "res" / "run.json").read_text())["status"] == "ok"
+
+
+def test_a_signal_that_lands_in_a_finalizer_still_stops_the_run():
+    """A stop raised inside a finalizer (matplotlib drops figures all the time)
+    is swallowed by Python; it must come again, not be lost with a traceback."""
+    import argparse
+    import contextlib
+    import io
+
+    from twolink_ctl.cli.stop import run
+
+    class SignalsItselfWhenCollected:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):   # the handler runs here, inside __del__
+                pass
+
+    def body(args):
+        SignalsItselfWhenCollected()    # collected at once: the signal lands in __del__
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline:
+            time.sleep(0.01)
+        return 0
+
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr):
+        status = run(argparse.ArgumentParser(prog="prog"), body, [])
+    assert status == 143
+    assert "Exception ignored" not in stderr.getvalue()
+    assert stderr.getvalue() == "prog: terminated (SIGTERM)\n"

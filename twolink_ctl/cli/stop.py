@@ -85,6 +85,7 @@ class _Signals:
         self.stopping = False   # a stop is under way: later signals are ignored
         self.deferring = 0      # inside signals_deferred(): note, do not raise
         self.pending = None
+        self.again = None       # a swallowed stop, sent again (_stop_again)
 
     def __call__(self, signum, frame):
         if self.stopping:
@@ -118,13 +119,38 @@ def _stop_signals():
         if current == signal.SIG_IGN:
             continue
         previous[signum] = signal.signal(signum, _handler)
+    outer_hook, sys.unraisablehook = sys.unraisablehook, _stop_again(sys.unraisablehook)
     try:
         yield _handler
     finally:
         _handler.stopping = True
+        if _handler.again is not None:   # the run is over: nothing left to stop
+            _handler.again.cancel()
         for signum, handler in previous.items():
             signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+        sys.unraisablehook = outer_hook
         _handler = outer
+
+
+def _stop_again(hook):
+    """An unraisable-exception hook that does not let a stop be lost.
+
+    A signal handler that raises while Python runs a finalizer or a weakref
+    callback (matplotlib's caches drop figures all the time) has its
+    exception printed and swallowed: the stop would be lost.  This hook
+    keeps it quiet and sends the same signal again from another thread, so
+    that it arrives once the finalizer is over.
+    """
+    def handle(unraisable):
+        stop = unraisable.exc_value
+        if not isinstance(stop, Interrupted):
+            return hook(unraisable)
+        _handler.stopping = False   # it stopped nothing: let it come again
+        _handler.again = threading.Timer(0.01, os.kill, (os.getpid(), stop.signum))
+        _handler.again.start()
+        return None
+
+    return handle
 
 
 @contextlib.contextmanager
