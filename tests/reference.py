@@ -21,21 +21,23 @@ def desired(t, amp1=0.1, amp2=0.1, per=1.0):
     return qd, qdp, qdpp
 
 
+def terms(p, x):
+    """``(M11, M12, M22, V1, V2, G1, G2)`` of arm ``p = (m1, m2, a1, a2, g)`` at state `x`."""
+    m1, m2, a1, a2, g = p
+    m11 = (m1 + m2) * a1**2 + m2 * a2**2 + 2 * m2 * a1 * a2 * cos(x[1])
+    m12 = m2 * a2**2 + m2 * a1 * a2 * cos(x[1])
+    m22 = m2 * a2**2
+    v1 = -m2 * a1 * a2 * (2 * x[2] * x[3] + x[3]**2) * sin(x[1])
+    v2 = m2 * a1 * a2 * x[2]**2 * sin(x[1])
+    g1 = (m1 + m2) * g * a1 * cos(x[0]) + m2 * g * a2 * cos(x[0] + x[1])
+    g2 = m2 * g * a2 * cos(x[0] + x[1])
+    return m11, m12, m22, v1, v2, g1, g2
+
+
 def flat_rhs(option, kp=100.0, kv=20.0, ki=500.0, plant=(1.0, 1.0, 1.0, 1.0, 9.8),
              model=None, amp=(0.1, 0.1), per=1.0):
     """The closed loop's xdot(t, x) for state (q1, q2, dq1, dq2, eps1, eps2)."""
     model = plant if model is None else model
-
-    def terms(p, x):
-        m1, m2, a1, a2, g = p
-        m11 = (m1 + m2) * a1**2 + m2 * a2**2 + 2 * m2 * a1 * a2 * cos(x[1])
-        m12 = m2 * a2**2 + m2 * a1 * a2 * cos(x[1])
-        m22 = m2 * a2**2
-        v1 = -m2 * a1 * a2 * (2 * x[2] * x[3] + x[3]**2) * sin(x[1])
-        v2 = m2 * a1 * a2 * x[2]**2 * sin(x[1])
-        g1 = (m1 + m2) * g * a1 * cos(x[0]) + m2 * g * a2 * cos(x[0] + x[1])
-        g2 = m2 * g * a2 * cos(x[0] + x[1])
-        return m11, m12, m22, v1, v2, g1, g2
 
     def torque(t, x):
         qd, qdp, qdpp = desired(t, amp[0], amp[1], per)

@@ -8,7 +8,7 @@ from scipy.integrate import solve_ivp
 
 import twolink_ctl as tc
 from conftest import LAW_NAMES
-from reference import LAW_NUMBER, desired, reference_run
+from reference import LAW_NUMBER, desired, reference_run, terms
 
 
 def half_coriolis(signals, model, gains):
@@ -25,18 +25,10 @@ HALF_CORIOLIS = tc.Law("half-coriolis", half_coriolis, ("q", "dq", "ddq_d", "e",
 
 def flat_half_coriolis(t, x, kp=100.0, kv=20.0, m=(1.0, 1.0, 1.0, 1.0, 9.8)):
     """The same closed loop written out by hand from SPEC.md's equations."""
-    from math import cos, sin
-    m1, m2, a1, a2, g = m
     qd, qdp, qdpp = desired(t)
     e = (qd[0] - x[0], qd[1] - x[1])
     ep = (qdp[0] - x[2], qdp[1] - x[3])
-    m11 = (m1 + m2) * a1**2 + m2 * a2**2 + 2 * m2 * a1 * a2 * cos(x[1])
-    m12 = m2 * a2**2 + m2 * a1 * a2 * cos(x[1])
-    m22 = m2 * a2**2
-    v1 = -m2 * a1 * a2 * (2 * x[2] * x[3] + x[3]**2) * sin(x[1])
-    v2 = m2 * a1 * a2 * x[2]**2 * sin(x[1])
-    g1 = (m1 + m2) * g * a1 * cos(x[0]) + m2 * g * a2 * cos(x[0] + x[1])
-    g2 = m2 * g * a2 * cos(x[0] + x[1])
+    m11, m12, m22, v1, v2, g1, g2 = terms(m, x)
     s1 = qdpp[0] + kv * ep[0] + kp * e[0]
     s2 = qdpp[1] + kv * ep[1] + kp * e[1]
     f1 = m11 * s1 + m12 * s2 + 0.5 * v1 + g1

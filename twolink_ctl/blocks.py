@@ -87,10 +87,9 @@ def _gains(values):
     return Gains(*values)
 
 
-def _arm_from(params, prefix=""):
-    """The ArmParams named `prefix` + field in `params`, each falling back to the field."""
-    return _arm(tuple(_hashable(params[prefix + name] if prefix + name in params
-                                else params[name]) for name in ARM_PARAMETERS))
+def _arm_from(params):
+    """The real arm's ArmParams from `params`."""
+    return _arm(tuple(_hashable(params[name]) for name in ARM_PARAMETERS))
 
 
 def _model_from(params):

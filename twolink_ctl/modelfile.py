@@ -102,13 +102,13 @@ def read_text(path):
 
 def _check_limits(text, source):
     """Reject over-long numbers and over-deep nesting before any parser sees them."""
+    too_long = re.compile(rf"[0-9_]{{{MAX_DIGITS + 1},}}")
+    depth = 0
     for number, line in enumerate(text.splitlines(), start=1):
-        if re.search(rf"[0-9_]{{{MAX_DIGITS + 1},}}", line):
+        if too_long.search(line):
             raise ParameterError(f"a number of more than {MAX_DIGITS} digits",
                                  source=source, line=number)
-    depth = 0
-    in_string = None
-    for number, line in enumerate(text.splitlines(), start=1):
+        in_string = None  # a model file's strings end with their line
         for char in line:
             if in_string:
                 if char == in_string:
@@ -125,7 +125,6 @@ def _check_limits(text, source):
                         source=source, line=number)
             elif char in "]}":
                 depth = max(depth - 1, 0)
-        in_string = None  # a model file's strings end with their line
 
 
 def read_toml(path):
