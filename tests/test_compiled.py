@@ -95,6 +95,11 @@ def test_each_block_is_evaluated_once_per_call():
                 part.outfcn = counter.wrap(part.outfcn)
             if part.nstates:
                 part.updfcn = counter.wrap(part.updfcn)
+            traits = part.evaluation_traits   # the functions on floats, counted too
+            declare_block(part, feedthrough=traits.feedthrough, vectorized=traits.vectorized,
+                          **{f"{kind}_entries": counter.wrap(function)
+                             for kind in ("output", "update")
+                             if (function := getattr(traits, f"{kind}_entries"))})
     system = ct.interconnect(parts, outlist=tc.signals.indexed("q"), check_unused=False)
     compiled = compile_system(system)
     compiled.dynamics(0.3, np.linspace(0.1, 0.6, system.nstates))
@@ -229,6 +234,57 @@ def test_a_nested_diagram_is_a_block_of_its_own(rng):
         inplist=tc.signals.indexed("r"), outlist=tc.signals.indexed("q"), name="outer",
         check_unused=False)
     assert_same_evaluation(outer, rng)
+
+
+# -- the written functions ----------------------------------------------------------
+
+def test_the_source_is_the_diagram_written_out_in_execution_order():
+    compiled = compile_system(tc.closed_loop("pid"))
+    rhs = compiled.source.split("\n\n")[0]
+    # One line per block called, in the sorted order, the arm's update
+    # last; the errors are the summing junctions' differences, written
+    # where they are read, and the integrator is folded into the result.
+    calls = [line.rsplit("# ", 1)[1] for line in rhs.splitlines() if "# " in line]
+    assert calls == ["trajectory", "controller", "arm"]
+    assert compiled.order.index("trajectory") < compiled.order.index("controller")
+    assert "z6 - z2" in rhs and "array(" in rhs
+
+
+def test_a_block_declared_on_floats_is_called_on_floats(rng):
+    """entries functions are used, and get tuples of floats; the rest get arrays."""
+    seen = {}
+
+    def on_floats(t, x, u, params):
+        seen["floats"] = (type(x), type(u))
+        return (-params["k"] * u[0],)
+
+    def on_arrays(t, x, u, params):
+        seen["arrays"] = type(u)
+        return -params["k"] * u
+
+    plant = ct.ss(-1.0, 1.0, 1.0, 0.0, inputs="u", outputs="y", name="plant")
+    gain = declare_block(ct.nlsys(None, on_arrays, inputs="y", outputs="u", name="gain",
+                                  params={"k": 2.0}), feedthrough=True, output_entries=on_floats)
+    system = ct.interconnect([plant, gain], outlist="y", name="declared_floats")
+    compiled = compile_system(system)
+    np.testing.assert_array_equal(compiled.dynamics(0.0, [0.5]), system.dynamics(0.0, [0.5], []))
+    assert seen["floats"] == (tuple, tuple)
+    assert "arrays" in seen     # python-control's own evaluation called the array one
+    undeclared = ct.interconnect([plant, ct.nlsys(None, on_arrays, inputs="y", outputs="u",
+                                                  name="gain", params={"k": 2.0})],
+                                 outlist="y", name="arrays")
+    seen.clear()
+    compile_system(undeclared).dynamics(0.0, [0.5])
+    assert seen == {"arrays": np.ndarray}
+
+
+def test_a_block_returning_the_wrong_number_of_values_is_named():
+    plant = ct.ss(-1.0, 1.0, 1.0, 0.0, inputs="u", outputs="y", name="plant")
+    wrong = ct.nlsys(None, lambda t, x, u, params: [1.0, 2.0, 3.0], inputs="y", outputs="u",
+                     name="wrong")
+    system = ct.interconnect([plant, wrong], outlist="y", name="wrong_size")
+    with pytest.raises(ValueError, match="block 'wrong' returned 3 values, expected 1"):
+        compile_system(system).dynamics(0.0, [0.5])
 
 
 # -- what cannot be ordered ---------------------------------------------------------

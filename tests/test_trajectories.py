@@ -173,3 +173,21 @@ def test_the_trajectory_block_reads_its_trajectory_from_params():
     move = tc.Quintic()
     got = block.output(0.7, [], [], params={"trajectory": move})
     np.testing.assert_allclose(got, np.concatenate(move.desired(0.7)))
+
+
+def test_the_sinusoid_on_floats_is_its_desired_to_the_last_bit(rng):
+    for trajectory in (tc.Sinusoid(), tc.Sinusoid(amplitude=(0.7, -0.3), period=0.37)):
+        for t in [0.0, 1.0, 2.5, 9.999, *rng.uniform(0, 100, 20)]:
+            entries = trajectory.desired_entries(float(t))
+            assert all(type(v) is float for v in entries)
+            assert entries == tuple(np.concatenate(trajectory.desired(float(t))).tolist())
+
+
+def test_built_in_laws_give_floats_for_floats_and_arrays_for_arrays(rng):
+    model, gains = tc.ArmParams(m2=1.3), tc.Gains(ki=50.0)
+    for law in tc.LAWS.values():
+        pairs = {name: tuple(rng.uniform(-1, 1, 2).tolist()) for name in law.reads}
+        on_floats = law.torque(pairs, model, gains)
+        on_arrays = law.torque({k: np.array(v) for k, v in pairs.items()}, model, gains)
+        assert isinstance(on_floats, tuple) and isinstance(on_arrays, np.ndarray)
+        assert on_floats == tuple(on_arrays.tolist())

@@ -146,18 +146,24 @@ def arm_system(arm=None, name="arm"):
     """
     arm = ArmParams() if arm is None else arm
 
-    def update(t, x, u, params):
-        # On floats: a tenth of the cost of NumPy on 2-vectors.
-        q1, q2, dq1, dq2 = np.asarray(x).tolist()
-        tau1, tau2 = np.asarray(u).tolist()
-        return (dq1, dq2, *forward_dynamics_entries(q1, q2, dq1, dq2, tau1, tau2,
-                                                    once_per_run(params, _arm_from)))
-
     signals = indexed("q") + indexed("dq")
     # No output function: python-control's own way of saying that the
     # outputs are the states (no direct feed-through).
-    return ct.nlsys(update, None, inputs=indexed("tau"), outputs=signals,
-                    states=signals, name=name, params=arm_params(arm))
+    return declare_block(ct.nlsys(_arm_update, None, inputs=indexed("tau"), outputs=signals,
+                                  states=signals, name=name, params=arm_params(arm)),
+                         feedthrough=False, update_entries=_arm_update_entries)
+
+
+def _arm_update_entries(t, x, u, params):
+    """The arm's ``d(q, dq)/dt`` on floats: a tenth of the cost of NumPy on 2-vectors."""
+    q1, q2, dq1, dq2 = x
+    tau1, tau2 = u
+    return (dq1, dq2, *forward_dynamics_entries(q1, q2, dq1, dq2, tau1, tau2,
+                                                once_per_run(params, _arm_from)))
+
+
+def _arm_update(t, x, u, params):
+    return _arm_update_entries(t, np.asarray(x).tolist(), np.asarray(u).tolist(), params)
 
 
 def trajectory_system(trajectory=None, name="trajectory"):
@@ -188,14 +194,25 @@ def trajectory_system(trajectory=None, name="trajectory"):
     """
     trajectory = Sinusoid() if trajectory is None else trajectory
 
-    def output(t, x, u, params):
-        return np.concatenate(params["trajectory"].desired(t))
-
     # desired(t) takes an array of times too: all samples in one call.
     return declare_block(ct.nlsys(
-        None, output, inputs=0, name=name, params={"trajectory": trajectory},
+        None, _reference, inputs=0, name=name, params={"trajectory": trajectory},
         outputs=indexed("q_d") + indexed("dq_d") + indexed("ddq_d")),
-        feedthrough=False, vectorized=True)
+        feedthrough=False, vectorized=True, output_entries=_reference_entries)
+
+
+def _reference(t, x, u, params):
+    return np.concatenate(params["trajectory"].desired(t))
+
+
+def _reference_entries(t, x, u, params):
+    """The six reference values at one time, as floats (a trajectory's
+    optional ``desired_entries``, else its ``desired``)."""
+    trajectory = params["trajectory"]
+    entries = getattr(trajectory, "desired_entries", None)
+    if entries is not None:
+        return entries(t)
+    return np.concatenate(trajectory.desired(t)).tolist()
 
 
 def controller_system(law, model=None, gains=None, name="controller", output="tau"):
@@ -245,17 +262,30 @@ def controller_system(law, model=None, gains=None, name="controller", output="ta
     reads = law.reads
     slices = [slice(JOINTS * i, JOINTS * (i + 1)) for i in range(len(reads))]
 
+    entrywise = law.torque in _ENTRYWISE_TORQUES
+
     def torque(t, x, u, params):
         model = once_per_run(params, _model_from)
         gains = once_per_run(params, _gains_from)
         signals = {signal: u[where] for signal, where in zip(reads, slices)}
         return commanded_torque(law, model, gains, signals)
 
+    def torque_entries(t, x, u, params):
+        # The built-in laws take the pairs of floats as they are; a law of
+        # one's own gets its 2-vectors, and its result is checked.
+        model = once_per_run(params, _model_from)
+        gains = once_per_run(params, _gains_from)
+        if entrywise:
+            return law.torque({signal: u[where] for signal, where in zip(reads, slices)},
+                              model, gains)
+        signals = {signal: np.array(u[where]) for signal, where in zip(reads, slices)}
+        return commanded_torque(law, model, gains, signals).tolist()
+
     inputs = [label for signal in reads for label in indexed(signal)]
     # The built-in laws are written on entries: all samples in one call.
     return declare_block(ct.nlsys(None, torque, inputs=inputs, outputs=indexed(output),
                                   name=name, params=params),
-                         feedthrough=True, vectorized=law.torque in _ENTRYWISE_TORQUES)
+                         feedthrough=True, vectorized=entrywise, output_entries=torque_entries)
 
 
 def integrator_system(name="integrator", anti_windup=None, backcalc_gain=None):

@@ -11,10 +11,16 @@ derives an evaluation of the same equations:
   other block follows the blocks it reads; each is evaluated **once per
   call** (python-control's ``_compute_static_io`` re-evaluates all of them
   until the signals stop changing);
-* **linear blocks** (``ss``, ``summing_junction``) folded into rows over
-  one vector ``z`` (states, inputs, outputs of the blocks it calls)
-  wherever the fold rounds as python-control's own products do: results
-  are python-control's to the last bit, so a solver takes the same steps;
+* **linear blocks** (``ss``, ``summing_junction``) folded into the
+  signals they feed, wherever the fold rounds as python-control's own
+  products do: results are python-control's to the last bit, so a solver
+  takes the same steps;
+* **one Python function** for the whole right-hand side, written from the
+  sorted blocks (:mod:`twolink_ctl.compiled_source`; read it as
+  :attr:`CompiledSystem.source`), in which values travel as floats and a
+  block declared with functions on floats (``output_entries``,
+  ``update_entries`` of :func:`declare_block`) is called on them: the
+  package's blocks are, so a call costs what the equations cost;
 * **parameters resolved once per run**, in python-control's order (the
   block's ``params``, the diagram's, the call's), and what a block makes of
   them kept for the run (:func:`once_per_run`);
@@ -61,6 +67,8 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
+from .compiled_source import (Call, array_call, combine, compile_function, expression,
+                              linear_row, pick, write_function)
 from .declarations import (TRAITS_ATTRIBUTE, BlockTraits, CallCounter,
                            EvaluationFallbackWarning, RunParams, declare_block,
                            once_per_run)
@@ -213,32 +221,33 @@ class _Step:
     block: _Block
     reads: np.ndarray       # its inputs as rows over z
     writes: slice           # into z (outputs) or into dx/dt (updates)
-    gather: object          # z -> its inputs, without allocating
+    signals: list           # its inputs as signals (for the written function)
 
 
 @dataclass(frozen=True)
 class _Run:
-    """The steps of one run, each with its block's function and parameters."""
+    """One run: the written functions' arguments, each block's parameters resolved."""
 
     params: object
-    rhs_steps: list
-    update_steps: list
-    output_steps: list
+    rhs_arguments: tuple
+    out_arguments: tuple
+    output_steps: list      # (writes, outfcn, states, params) for the samples pass
 
 
 class CompiledSystem:
     """The compiled evaluation of one diagram (made by :func:`compile_system`).
 
     Attributes: ``system`` (the diagram, unchanged), ``order`` (block names
-    in execution order, empty when it cannot be ordered), ``fallback_reason``
-    (why python-control evaluates it, or None), ``notes`` (what
-    :func:`compile_system` warned about).  As a python-control system holds
-    its current parameters, a compiled system holds its work vector: one
-    run at a time (a thread each).
+    in execution order, empty when it cannot be ordered), ``source`` (the
+    right-hand side and the outputs written as Python functions, for
+    reading; empty when it cannot be ordered), ``fallback_reason`` (why
+    python-control evaluates it, or None), ``notes`` (what
+    :func:`compile_system` warned about).  A compiled system keeps the
+    parameters of its last run: one run at a time (a thread each).
     """
 
     def __init__(self, system):
-        self.system, self.notes, self._run = system, [], None
+        self.system, self.notes, self._run, self.source = system, [], None, ""
         blocks = _blocks(system, self.notes)
         order, cycle = _sorted_order(blocks, system.connect_map)
         self.fallback_reason = _fallback_reason(system, blocks, cycle) if cycle else \
@@ -251,7 +260,8 @@ class CompiledSystem:
         self._compose([blocks[b] for b in order])
 
     def _compose(self, ordered):
-        """Every signal as a row over z, found once (see _Signal)."""
+        """Every signal as a combination of the values z, found once (see
+        :mod:`twolink_ctl.compiled_source`), then the functions written."""
         system = self.system
         cm, im = system.connect_map, system.input_map
         nx, nu = self._nx, self._nu = system.nstates, system.ninputs
@@ -259,24 +269,24 @@ class CompiledSystem:
         slots = iter(range(nx + nu, nx + nu + cm.shape[1]))
 
         def feeding(i):
-            return _combine([(cm[i, j], outs[j]) for j in np.flatnonzero(cm[i])]
-                            + [(im[i, k], _pick(nx + k)) for k in np.flatnonzero(im[i])])
+            return combine([(cm[i, j], outs[j]) for j in np.flatnonzero(cm[i])]
+                           + [(im[i, k], pick(nx + k)) for k in np.flatnonzero(im[i])])
 
         for block in ordered:
             sub = block.system
             if block.kind == "state-output":
-                outs[block.outputs] = [_pick(k) for k in range(nx)[block.states][:sub.noutputs]]
+                outs[block.outputs] = [pick(k) for k in range(nx)[block.states][:sub.noutputs]]
                 continue
             if block.kind == "linear":  # its D reads only blocks ordered before it
                 read = {l: feeding(block.inputs.start + l)
                         for l in np.flatnonzero(np.any(sub.D != 0, axis=0))}
-                rows = [_linear_row(sub.C[i], block.states, sub.D[i], read)
+                rows = [linear_row(sub.C[i], block.states, sub.D[i], read)
                         for i in range(sub.noutputs)]
                 if all(row.kind != "X" for row in rows):
                     outs[block.outputs] = rows
                     continue
             called.append(block)        # its own function computes its outputs
-            outs[block.outputs] = [_pick(next(slots)) for _ in range(sub.noutputs)]
+            outs[block.outputs] = [pick(next(slots)) for _ in range(sub.noutputs)]
         ins = [feeding(i) for i in range(cm.shape[0])]
         nz = 1 + max([nx + nu - 1] + [c for b in called for row in outs[b.outputs]
                                       for c in row.terms])
@@ -288,46 +298,73 @@ class CompiledSystem:
                     rows[i, column] = gain
             return rows
 
-        self._z, derivatives, self._update_steps = np.zeros(nz), [], []
+        derivatives, update_steps = [None] * nx, []
         for block in (b for b in ordered if b.system.nstates):
-            sub, reads = block.system, dense(ins[block.inputs])
+            sub, signals = block.system, ins[block.inputs]
             if block.kind == "linear":
-                read = dict(enumerate(ins[block.inputs]))
-                rows = [_linear_row(sub.A[i], block.states, sub.B[i], read)
+                read = dict(enumerate(signals))
+                rows = [linear_row(sub.A[i], block.states, sub.B[i], read)
                         for i in range(sub.nstates)]
                 if all(row.kind != "X" for row in rows):
-                    derivatives.append((np.arange(nx)[block.states], dense(rows)))
+                    derivatives[block.states] = rows
                     continue
-            self._update_steps.append(_Step(block, reads, block.states, _gather(reads)))
-        self._outputs_rows = dense([_combine(
-            [(gain, (outs + ins)[j]) for j, gain in zip(np.flatnonzero(row), row[row != 0])])
-            for row in system.output_map])
+            update_steps.append(_Step(block, dense(signals), block.states, signals))
+        outputs = [combine([(gain, (outs + ins)[j])
+                            for j, gain in zip(np.flatnonzero(row), row[row != 0])])
+                   for row in system.output_map]
+        self._outputs_rows = dense(outputs)
         steps = []
         for block in (b for b in called if b.system.noutputs):
-            reads, first = dense(ins[block.inputs]), next(iter(outs[block.outputs][0].terms))
-            steps.append(_Step(block, reads, slice(first, first + block.system.noutputs),
-                               _gather(reads) if block.feedthrough is not False
-                               else _zeros(block.system.ninputs)))
-        needs = [rows for _, rows in derivatives] + [step.reads for step in self._update_steps]
+            signals, first = ins[block.inputs], next(iter(outs[block.outputs][0].terms))
+            steps.append(_Step(block, dense(signals),
+                               slice(first, first + block.system.noutputs), signals))
+        needs = [dense([row for row in derivatives if row is not None])] + \
+            [step.reads for step in update_steps]
         self._rhs_steps = _needed(steps, needs, nz)
+        self._update_steps = update_steps
         self._output_steps = _needed(steps, [self._outputs_rows], nz)
-        self._linear_rows = np.vstack([rows for _, rows in derivatives] or [np.zeros((0, nz))])
-        self._linear_states = _as_slice(np.concatenate(
-            [states for states, _ in derivatives] or [np.zeros(0, int)]))
+        self._write(derivatives, outputs)
+
+    def _write(self, derivatives, outputs):
+        """The right-hand side and the outputs as two Python functions."""
+        def calls(steps, kind):
+            return [Call(kind, step.block.name, step.writes.start, step.block.system.noutputs
+                         if kind == "call" else step.block.system.nstates, step.block.states,
+                         step.signals if step.block.feedthrough is not False or kind == "update"
+                         else None, step.block.system.ninputs) for step in steps]
+
+        rhs_calls = calls(self._rhs_steps, "call") + calls(self._update_steps, "update")
+        results = [f"d{k}" if row is None else expression(row)
+                   for k, row in enumerate(derivatives)]
+        self.source = (write_function("rhs", self._nx, self._nu, rhs_calls, results) + "\n"
+                       + write_function("out", self._nx, self._nu,
+                                        calls(self._output_steps, "call"),
+                                        [expression(signal) for signal in outputs]))
+        self._rhs_function = compile_function(self.source, "rhs")
+        self._out_function = compile_function(self.source, "out")
 
     def _bind(self, params):
-        """The steps of a run, each block's parameters resolved as python-control
-        resolves them: the block's own, then the diagram's, then `params`."""
+        """The arguments of a run, each block's parameters resolved as
+        python-control resolves them: the block's own, then the diagram's,
+        then `params`."""
         shared, resolved = {**self.system.params, **(params or {})}, {}
 
-        def bound(steps, function):
-            return [(step.writes, getattr(step.block.system, function), step.block.states,
-                     step.gather, resolved.setdefault(
-                         step.block.name, RunParams({**step.block.system.params, **shared})))
-                    for step in steps]
+        def params_of(block):
+            return resolved.setdefault(block.name, RunParams({**block.system.params, **shared}))
 
-        return _Run(params, bound(self._rhs_steps, "outfcn"),
-                    bound(self._update_steps, "updfcn"), bound(self._output_steps, "outfcn"))
+        def arguments(steps, kind):
+            found = []
+            for step in steps:
+                block = step.block
+                found += [_entries_function(block, kind), params_of(block)]
+            return found
+
+        return _Run(params,
+                    tuple(arguments(self._rhs_steps, "output")
+                          + arguments(self._update_steps, "update")),
+                    tuple(arguments(self._output_steps, "output")),
+                    [(step.writes, step.block.system.outfcn, step.block.states,
+                      params_of(step.block)) for step in self._output_steps])
 
     def _run_for(self, params):
         # python-control hands a new dict to every run (_update_params copies),
@@ -338,43 +375,19 @@ class CompiledSystem:
         return run
 
     # The hot path.
-    def _start(self, x, u):
-        """z with this call's states and inputs, the blocks' entries zero.
-
-        Zero, not the last call's values: a row meets every entry of z, most
-        with gain 0, and 0 * inf (from a trial step gone wild) is NaN.
-        """
-        z, nx, nu = self._z, self._nx, self._nu
-        z[:nx] = x
-        if nu:
-            z[nx:nx + nu] = u
-        z[nx + nu:] = 0.0
-        return z
-
     def _rhs(self, t, x, u, run):
-        z = self._start(x, u)
-        for writes, outfcn, states, gather, params in run.rhs_steps:
-            z[writes] = outfcn(t, x[states], gather(z), params)
-        xdot = np.empty(self._nx)
-        for writes, updfcn, states, gather, params in run.update_steps:
-            xdot[writes] = updfcn(t, x[states], gather(z), params)
-        if len(self._linear_rows):
-            xdot[self._linear_states] = self._linear_rows @ z
-        return xdot
+        return self._rhs_function(t, x, u, *run.rhs_arguments)
 
     def _out(self, t, x, u, run):
-        z = self._start(x, u)
-        for writes, outfcn, states, gather, params in run.output_steps:
-            z[writes] = outfcn(t, x[states], gather(z), params)
-        return self._outputs_rows @ z
+        return self._out_function(t, x, u, *run.out_arguments)
 
     def _outputs(self, t, x, u, run):
         """All samples at once: ``t`` (N,), ``x`` (nstates, N), ``u`` (ninputs, N)."""
         nx, nu = self._nx, self._nu
-        z = np.zeros((len(self._z), len(t)))
+        z = np.zeros((self._outputs_rows.shape[1], len(t)))
         z[:nx], z[nx:nx + nu] = x, u
-        for (writes, outfcn, states, _, params), step in zip(run.output_steps,
-                                                             self._output_steps):
+        for (writes, outfcn, states, params), step in zip(run.output_steps,
+                                                          self._output_steps):
             block = step.block
             inputs = step.reads @ z if block.feedthrough is not False else \
                 np.zeros((block.system.ninputs, len(t)))
@@ -430,11 +443,13 @@ class CompiledSystem:
         if self.fallback_reason is not None:
             update, output, states_out = system.updfcn, system.outfcn, False
         else:
+            rhs = self._rhs_function
+
             def update(t, x, u, params):
                 run = self._run
                 if run is None or run.params is not params:
                     run = self._run_for(params)
-                return self._rhs(t, x, u, run)
+                return rhs(t, x, u, *run.rhs_arguments)
 
             def output(t, x, u, params):
                 return self._out(t, x, u, self._run_for(params))
@@ -508,78 +523,13 @@ def _needed(steps, rows_list, nz):
     return kept[::-1]
 
 
-def _gather(rows):
-    """z -> ``rows @ z`` without allocating: a view where the rows pick z[a:b]."""
-    m = rows.shape[0]
-    if m == 0:
-        return _zeros(0)
-    first = int(np.argmax(rows[0] != 0))
-    if first + m <= rows.shape[1] and np.count_nonzero(rows) == m \
-            and np.array_equal(rows[:, first:first + m], np.eye(m)):
-        where = slice(first, first + m)
-        return lambda z: z[where]
-    buffer, rows = np.empty(m), np.ascontiguousarray(rows)
-    return lambda z: np.dot(rows, z, out=buffer)
-
-
-def _zeros(m):
-    zeros = np.zeros(m)
-    return lambda z: zeros
-
-
-def _as_slice(indices):
-    if len(indices) and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))):
-        return slice(int(indices[0]), int(indices[0]) + len(indices))
-    return indices
-
-
-# -- Linear combinations that keep python-control's bits ---------------------------
-#
-# A signal of a linear block is folded into a row over z only where the
-# row's product with z rounds as python-control's own arithmetic does (its
-# C x + D u and connect_map @ y): a single term c z (one rounding, wherever
-# the zeros fall) or two terms +-a +-b (one rounding in any order).  Other
-# signals ("X") are computed by calling the block's own functions, which
-# give the same bits.  Only a connection that itself sums three or more
-# signals, or two with gains other than +-1, is folded regardless (and may
-# differ from python-control in the last bit).
-
-@dataclass(frozen=True)
-class _Signal:
-    terms: dict         # z index -> gain
-    kind: str           # "Z" zero, "S" one term, "U2" two terms of gain +-1, "X" other
-
-
-def _pick(column):
-    return _Signal({column: 1.0}, "S")
-
-
-def _unit(signal):
-    return signal.kind == "S" and abs(next(iter(signal.terms.values()))) == 1.0
-
-
-def _combine(parts):
-    """The signal sum(gain * signal) over (gain, signal) in `parts`."""
-    parts = [(float(gain), signal) for gain, signal in parts
-             if gain != 0 and signal.kind != "Z"]
-    terms = {}
-    for gain, signal in parts:
-        for column, coefficient in signal.terms.items():
-            terms[column] = terms.get(column, 0.0) + gain * coefficient
-    terms = {column: gain for column, gain in terms.items() if gain != 0}
-    if not parts:
-        kind = "Z"
-    elif len(parts) == 1:       # g (c z) = (g c) z exactly when g or c is +-1
-        gain, signal = parts[0]
-        kind = signal.kind if abs(gain) == 1.0 or _unit(signal) else "X"
-    elif len(parts) == 2 and all(abs(gain) == 1.0 and _unit(signal) for gain, signal in parts):
-        kind = ("Z", "S", "U2")[len(terms)]
-    else:
-        kind = "X"
-    return _Signal(terms, kind)
-
-
-def _linear_row(state_gains, states, input_gains, inputs):
-    """One row of an ss block: ``state_gains @ x + input_gains @ u``."""
-    return _combine([(g, _pick(states.start + k)) for k, g in enumerate(state_gains) if g]
-                    + [(g, inputs[l]) for l, g in enumerate(input_gains) if g])
+def _entries_function(block, kind):
+    """What the written function calls for `block`: its declared ``entries``
+    function (on floats), else its own ``outfcn``/``updfcn`` on arrays."""
+    declared = getattr(block.system, TRAITS_ATTRIBUTE, None)
+    entries = getattr(declared, f"{kind}_entries", None)
+    if entries is not None:
+        return entries
+    sub = block.system
+    function = sub.outfcn if kind == "output" else sub.updfcn
+    return array_call(function, block.name, sub.noutputs if kind == "output" else sub.nstates)

@@ -28,13 +28,16 @@ class BlockTraits:
 
     feedthrough: bool
     vectorized: bool = False
+    output_entries: object = None
+    update_entries: object = None
 
 
 #: The attribute of a block that holds its :class:`BlockTraits`.
 TRAITS_ATTRIBUTE = "evaluation_traits"
 
 
-def declare_block(system, *, feedthrough, vectorized=False):
+def declare_block(system, *, feedthrough, vectorized=False, output_entries=None,
+                  update_entries=None):
     """Declare what `system` is to the compiled evaluation; return `system`.
 
     Parameters
@@ -45,6 +48,12 @@ def declare_block(system, *, feedthrough, vectorized=False):
     vectorized : bool
         Whether the output function takes ``t`` (N,), ``x`` (nstates, N),
         ``u`` (ninputs, N) and returns (noutputs, N), a column per sample.
+    output_entries, update_entries : callable, optional
+        The block's output and update functions on floats:
+        ``f(t, x, u, params)`` with `x` and `u` tuples of floats, returning
+        a sequence of floats (its outputs, its state derivatives).  They
+        must compute what ``outfcn`` and ``updfcn`` compute; the compiled
+        evaluation calls them instead, without NumPy's cost on 2-vectors.
 
     The declaration is an attribute of the block, so it travels into every
     diagram (and into the copies python-control makes of duplicates).
@@ -54,10 +63,12 @@ def declare_block(system, *, feedthrough, vectorized=False):
     >>> import control as ct
     >>> block = ct.nlsys(lambda t, x, u, params: u, lambda t, x, u, params: 2 * x,
     ...                  states=1, inputs=1, outputs=1, name="doubler")
-    >>> declare_block(block, feedthrough=False).evaluation_traits.feedthrough
+    >>> declare_block(block, feedthrough=False,
+    ...               output_entries=lambda t, x, u, params: (2 * x[0],)).evaluation_traits.feedthrough
     False
     """
-    setattr(system, TRAITS_ATTRIBUTE, BlockTraits(bool(feedthrough), bool(vectorized)))
+    setattr(system, TRAITS_ATTRIBUTE, BlockTraits(bool(feedthrough), bool(vectorized),
+                                                  output_entries, update_entries))
     return system
 
 

@@ -182,6 +182,12 @@ def _pair(signal):
     return signal.tolist() if getattr(signal, "ndim", None) == 1 else signal
 
 
+def _torque(signals, tau1, tau2):
+    """The torque as the signals came: two floats for pairs of floats (the
+    compiled evaluation's hot path), else an array, ``(2,)`` or ``(2, N)``."""
+    return (tau1, tau2) if isinstance(signals["q"], tuple) else np.array((tau1, tau2))
+
+
 def _outer_loop(signals, gains):
     """``Kv de + Kp e``: the PD part every built-in law shares [rad/s^2]."""
     (e1, e2), (de1, de2) = _pair(signals["e"]), _pair(signals["de"])
@@ -192,7 +198,7 @@ def _through_inertia(signals, model, a, coriolis=False):
     """``M(q) a + G(q)``, plus ``V(q, dq)`` if `coriolis` [N m]."""
     q1, q2 = _pair(signals["q"])
     dq1, dq2 = _pair(signals["dq"]) if coriolis else (0.0, 0.0)  # V(q, 0) = 0 exactly
-    return np.array(inverse_dynamics_entries(q1, q2, dq1, dq2, a[0], a[1], model))
+    return _torque(signals, *inverse_dynamics_entries(q1, q2, dq1, dq2, a[0], a[1], model))
 
 
 def _computed_torque(signals, model, gains):
@@ -217,7 +223,7 @@ def _pid_gravity(signals, model, gains):
 def _pd_gravity(signals, model, gains):
     (a1, a2), (q1, q2) = _outer_loop(signals, gains), _pair(signals["q"])
     g1, g2 = gravity_torque_entries(q1, q2, model)
-    return np.array((a1 + g1, a2 + g2))
+    return _torque(signals, a1 + g1, a2 + g2)
 
 
 LAWS = {law.name: law for law in (

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -238,10 +239,9 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
     system = closed_loop(law, scenario) if system is None else system
     timepts = np.linspace(0.0, scenario.tf, scenario.samples)
     counted = CallCounter()
-    events = [_divergence_event(system, scenario, timepts),
-              _budget_event(counted, scenario, progress)]
+    watch = _Watch(system, scenario, timepts, counted, progress)
     x0 = initial_state(system, scenario)
-    kwargs = {"rtol": scenario.rtol, "atol": scenario.atol, "events": events}
+    kwargs = {"rtol": scenario.rtol, "atol": scenario.atol, "events": [watch]}
 
     start = time.perf_counter()
     with np.errstate(all="ignore"):
@@ -260,7 +260,7 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
         raise SimulationError(
             f"law {law.name}: the solver ({scenario.method}) failed at "
             f"t = {response.time[-1]:.6g} s: {response.message}")
-    return _result(law, scenario, response, _stop(response, timepts, events),
+    return _result(law, scenario, response, _stop(response, timepts, watch),
                    counted.calls, wall_time)
 
 
@@ -323,65 +323,74 @@ def divergence_bounds(scenario, timepts=None):
     return float(state_limit), float(error_limit)
 
 
-def _divergence_event(system, scenario, timepts):
-    """A terminal solver event: zero when the loop is declared diverged.
+class _Watch:
+    """The run's one terminal solver event: zero when it must stop.
 
-    The event remembers, from its last evaluation (the solver's root search
-    ends at the crossing), the time and which bound was crossed.
+    Evaluated after every solver step (and in the root search that follows
+    a sign change), so it is on floats: a state beyond the state limit, a
+    tracking error beyond the error limit (:func:`divergence_bounds`), a
+    value that is not finite, or the budget of right-hand side calls used
+    up.  Each is a margin, positive while the run may go on, and the event
+    is the smallest; which one it was at the last evaluation (the root
+    search ends at the crossing) says why the run stopped.  It also
+    reports progress.
     """
-    rows = [system.state_labels.index(f"arm_q[{joint}]") for joint in range(2)]
-    state_limit, error_limit = divergence_bounds(scenario, timepts)
-    desired = scenario.trajectory.desired
 
-    def margin(t, x):
-        margin.time = t
-        if not np.all(np.isfinite(x)):
-            margin.reason = "a value became infinite or NaN"
+    terminal = True
+
+    def __init__(self, system, scenario, timepts, counted, progress):
+        self.rows = [system.state_labels.index(f"arm_q[{joint}]") for joint in range(2)]
+        self.state_limit, self.error_limit = divergence_bounds(scenario, timepts)
+        trajectory = scenario.trajectory
+        # Six floats where the trajectory gives them (the reference angles
+        # are the first two), else its arrays.
+        self.reference = getattr(trajectory, "desired_entries", None) or \
+            (lambda t: trajectory.desired(t)[0].tolist())
+        self.counted, self.budget = counted, scenario.max_steps
+        self.progress, self.tf = progress, scenario.tf
+        self.next_report = time.monotonic() + PROGRESS_INTERVAL
+        self.time = self.cause = self.used_up_at = None
+
+    def __call__(self, t, x):
+        if self.progress is not None and time.monotonic() >= self.next_report:
+            self.progress(float(t), self.tf)
+            self.next_report = time.monotonic() + PROGRESS_INTERVAL
+        self.time = t
+        values = x.tolist()
+        # A finite sum means finite values; only a blow-up pays for the scan.
+        if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):
+            self.cause = "non-finite"
             return -1.0
-        error = np.max(np.abs(desired(t)[0] - x[rows]))
-        # Both margins are positive while the run is healthy; the smaller
-        # crosses zero first.
-        state_margin = state_limit - np.max(np.abs(x))
-        error_margin = error_limit - error
-        margin.reason = (
-            f"a state passed {state_limit:.4g} rad, rad/s or rad s"
-            if state_margin < error_margin else
-            f"a tracking error grew half a turn ({DIVERGENCE_ERROR_GROWTH:.4g} rad) "
-            "beyond what the run explains")
-        return min(state_margin, error_margin)
+        r1, r2 = self.rows
+        qd1, qd2 = self.reference(t)[:2]
+        margins = (
+            (self.state_limit - max(max(values), -min(values)), "state"),
+            (self.error_limit - max(abs(qd1 - values[r1]), abs(qd2 - values[r2])), "error"),
+            (self._budget_margin(t), "budget"))
+        margin, self.cause = min(margins)
+        return margin
 
-    margin.terminal = True
-    margin.time, margin.reason, margin.status = None, None, "diverged"
-    return margin
-
-
-def _budget_event(counted, scenario, progress):
-    """A terminal solver event: zero once the run has used up ``max_steps``.
-
-    It is evaluated after every solver step, so it also reports progress.
-    """
-    budget = scenario.max_steps
-    clock = {"next": time.monotonic() + PROGRESS_INTERVAL}
-
-    def remaining(t, x):
-        if progress is not None and time.monotonic() >= clock["next"]:
-            progress(float(t), scenario.tf)
-            clock["next"] = time.monotonic() + PROGRESS_INTERVAL
-        left = budget - counted.calls
-        if left <= 0 and remaining.time is None:
-            remaining.time = t
-            remaining.reason = STOPPED_REASON.format(budget=budget, t=t)
+    def _budget_margin(self, t):
+        left = self.budget - self.counted.calls
+        if left <= 0 and self.used_up_at is None:
+            self.used_up_at = t
         # Once used up, a function of t with its root where the budget ran
         # out: the solver's root search on the last step then finds it
-        # (a constant -1 gave it no sign change, and a ValueError).
-        return float(left) if remaining.time is None else float(remaining.time - t)
+        # (a constant gave it no sign change, and a ValueError).
+        return float(left) if self.used_up_at is None else float(self.used_up_at - t)
 
-    remaining.terminal = True
-    remaining.time, remaining.reason, remaining.status = None, None, "stopped"
-    return remaining
+    def stop(self):
+        """``(status, reason)`` of the stop this event made, in words."""
+        if self.cause == "budget":
+            return "stopped", STOPPED_REASON.format(budget=self.budget, t=self.time)
+        return "diverged", {
+            "non-finite": "a value became infinite or NaN",
+            "state": f"a state passed {self.state_limit:.4g} rad, rad/s or rad s",
+            "error": f"a tracking error grew half a turn ({DIVERGENCE_ERROR_GROWTH:.4g} rad) "
+                     "beyond what the run explains"}[self.cause]
 
 
-def _stop(response, timepts, events):
+def _stop(response, timepts, watch):
     """``(status, time, reason, samples to keep)`` of the run.
 
     Time and reason are None for a run that reached ``tf``.  Only the finite
@@ -390,12 +399,11 @@ def _stop(response, timepts, events):
     finite = np.all(np.isfinite(response.outputs), axis=0)
     keep = len(response.time) if finite.all() else int(np.argmin(finite))
     if len(response.time) < len(timepts):
-        budget = events[1]
-        event = budget if budget.time is not None else events[0]
-        if event.time is None:  # stopped by neither: a non-finite value
+        if watch.cause is None:  # not stopped by the event: a non-finite value
             return "diverged", response.time[keep - 1] if keep else 0.0, \
                 "a value became infinite or NaN", keep
-        return event.status, event.time, event.reason, keep
+        status, reason = watch.stop()
+        return status, watch.time, reason, keep
     if keep < len(response.time):
         return "diverged", response.time[keep], "a value became infinite or NaN", keep
     return "ok", None, None, keep

@@ -16,6 +16,8 @@ member             meaning
 ``to_dict()``      its model-file table, ``kind`` included
 ``for_arm(arm)``   optional: a copy bound to the arm's link lengths, for a
                    trajectory defined in the tool's workspace
+``desired_entries  optional: ``desired(t)`` at one float time as six floats,
+(t)``              the same values; the simulation calls it at every step
 =================  ===========================================================
 
 The kinds here:
@@ -133,6 +135,15 @@ class Sinusoid:
         q_d = np.array([a1 * s, a2 * c])
         dq_d = np.array([a1 * w * c, -a2 * w * s])
         return q_d, dq_d, -w**2 * q_d
+
+    def desired_entries(self, t):
+        """``desired(t)`` at one time as six floats ``(q_d, dq_d, ddq_d)``,
+        the same bits, without building arrays (the simulation's hot path)."""
+        w = self.frequency
+        a1, a2 = self.amplitude
+        s, c = math.sin(w * t), math.cos(w * t)
+        q1, q2, curvature = a1 * s, a2 * c, -w**2
+        return q1, q2, a1 * w * c, -a2 * w * s, curvature * q1, curvature * q2
 
     def to_dict(self):
         return {"kind": self.kind, "amplitude": list(self.amplitude),
