@@ -108,6 +108,19 @@ def default_line(choice):
             f"{drake['source']}.\n")
 
 
+def accurate_line(choice):
+    if choice is None:
+        return "No candidate kept every law within Drake's accuracy.\n"
+    drake = choice["drake"]
+    return (f"Cheapest setting within Drake's {drake['error_rad']:.0e} rad on every law: "
+            f"**{choice['method']}, rtol {choice['rtol']:.0e}, atol {choice['atol']:.0e}** "
+            f"(worst error {choice['worst_error_rad']:.1e} rad, "
+            f"{choice['rhs_calls_per_run']:.0f} RHS calls and "
+            f"{seconds(choice['wall_s_per_run'], 'ms')} per run: "
+            f"{choice['wall_s_per_run'] / drake['wall_s']:.1f}x Drake's "
+            f"{seconds(drake['wall_s'], 'ms')}; goal <= 2x).\n")
+
+
 def cli_table(cli):
     rows = [["`python -c \"import control\"`", spread(cli["import_control_s"]), "", "", ""]]
     for name, case in cli.items():
@@ -136,6 +149,7 @@ def markdown(results):
              "### Work and precision (defaults' time grid, error in q against rtol = "
              "atol = 1e-13)\n", work_precision_table(results["work_precision"]),
              default_line(results["default"]),
+             *([accurate_line(results["accurate"])] if "accurate" in results else []),
              "### The command line\n", cli_table(results["cli"]),
              "### Sweeps\n", sweep_line(results["sweep"])]
     return "\n".join(parts)

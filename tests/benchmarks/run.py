@@ -65,7 +65,8 @@ DRAKE = {"wall_s": 0.020, "error_rad": 1e-8,
 #: (method, rtol, atol) candidates of the work-precision table.
 CANDIDATES = [("DOP853", tol, tol) for tol in (1e-8, 1e-9, 1e-10, 1e-11, 1e-12)] + \
     [("RK45", tol, tol) for tol in (1e-9, 1e-10, 1e-11)] + \
-    [("LSODA", tol, tol) for tol in (1e-9, 1e-10, 1e-11, 1e-12)] + \
+    [("LSODA", tol, tol) for tol in (1e-8, 1e-9, 1e-10, 1e-11, 1e-12)] + \
+    [("LSODA", 1e-8, 1e-9), ("DOP853", 1e-7, 1e-7)] + \
     [("Radau", 1e-10, 1e-10), ("RK23", 1e-3, 1e-6)]
 QUICK_CANDIDATES = [("DOP853", 1e-10, 1e-10), ("LSODA", 1e-11, 1e-11), ("RK23", 1e-3, 1e-6)]
 
@@ -222,8 +223,8 @@ def work_precision(laws, candidates, repeats):
     return rows
 
 
-def choose_default(table):
-    """The cheapest (method, rtol, atol) within ACCURACY_GOAL for every law.
+def choose_default(table, goal=ACCURACY_GOAL):
+    """The cheapest (method, rtol, atol) within `goal` [rad] for every law.
 
     Cost is the wall time summed over the laws (medians); right-hand side
     calls are reported beside it.
@@ -241,7 +242,7 @@ def choose_default(table):
             entry["rhs_calls"] += row["rhs_calls"]
             entry["laws"] += 1
     accurate = [(entry["wall_s"], key, entry) for key, entry in settings.items()
-                if entry["worst_error_rad"] <= ACCURACY_GOAL and entry["laws"] == len(table)]
+                if entry["worst_error_rad"] <= goal and entry["laws"] == len(table)]
     if not accurate:
         return None
     _, (method, rtol, atol), entry = min(accurate)
@@ -249,7 +250,7 @@ def choose_default(table):
             "worst_error_rad": entry["worst_error_rad"],
             "wall_s_per_run": entry["wall_s"] / entry["laws"],
             "rhs_calls_per_run": entry["rhs_calls"] / entry["laws"],
-            "goal_rad": ACCURACY_GOAL, "drake": DRAKE}
+            "goal_rad": goal, "drake": DRAKE}
 
 
 # -- the command line ---------------------------------------------------------
@@ -334,6 +335,8 @@ def run(quick):
                            QUICK_CANDIDATES if quick else CANDIDATES, 1 if quick else 3)
     results["work_precision"] = table
     results["default"] = choose_default(table)
+    # Drake's accuracy, and what it costs here (its goal: 2x Drake's time).
+    results["accurate"] = choose_default(table, DRAKE["error_rad"])
     results["cli"] = cli_cases(QUICK_CLI if quick else tuple(CLI_CASES), 1 if quick else 3)
     results["sweep"] = {"skipped": "--quick"} if quick else sweep_case(64, 2)
     results["load_after"] = load()
