@@ -287,6 +287,66 @@ def test_a_block_returning_the_wrong_number_of_values_is_named():
         compile_system(system).dynamics(0.0, [0.5])
 
 
+def random_diagram(rng, variant):
+    """A loop of random blocks of every kind the compiled evaluation meets.
+
+    A MIMO plant (``ss``, D = 0, random C: its outputs are not folded), an
+    error junction, a static ``ss`` gain (random D, or +-1 or 2.5 times the
+    identity), a static ``nlsys`` (three forms of output: an array, a list,
+    one reading ``params``), a stateful ``nlsys`` filter with an output
+    function (declared or of unknown feed-through) and a three-term sum
+    with an external disturbance.
+    """
+    n = int(rng.integers(1, 4))
+    def labels(base):
+        return [f"{base}[{i}]" for i in range(n)]
+
+    plant = ct.ss(rng.normal(size=(3, 3)) - 3 * np.eye(3), rng.normal(size=(3, n)),
+                  rng.normal(size=(n, 3)), np.zeros((n, n)), inputs=labels("u"),
+                  outputs=labels("y"), name="plant")
+    gain_matrix = rng.normal(size=(n, n)) if variant % 2 else \
+        rng.choice([1.0, -1.0, 2.5]) * np.eye(n)
+    gain = ct.ss([], [], [], gain_matrix, inputs=labels("e"), outputs=labels("v"), name="gain")
+    static = [lambda t, x, u, params: np.tanh(u) * params["s"] + np.sin(t),
+              lambda t, x, u, params: list(u**3 - u),
+              lambda t, x, u, params: u * np.cos(t) + params["s"]][variant % 3]
+    shaping = ct.nlsys(None, static, inputs=labels("v"), outputs=labels("w"), name="shaping",
+                       params={"s": 0.7})
+    filter_ = ct.nlsys(lambda t, x, u, params: -2.0 * x + u, lambda t, x, u, params: 1.5 * x,
+                       states=n, inputs=labels("w"), outputs=labels("p"), name="filter")
+    if variant % 2 == 0:
+        declare_block(filter_, feedthrough=False)
+    parts = [plant, ct.summing_junction(["r", "-y"], "e", dimension=n, name="error"), gain,
+             shaping, filter_, ct.summing_junction(["p", "v", "-d"], "u", dimension=n,
+                                                   name="sum")]
+    return ct.interconnect(parts, inplist=labels("r") + labels("d"),
+                           inputs=labels("r") + labels("d"),
+                           outlist=labels("y") + labels("u") + labels("e"),
+                           name=f"random{variant}", check_unused=False)
+
+
+@pytest.mark.parametrize("variant", range(6))
+def test_random_diagrams_evaluate_and_simulate_as_python_control_does(variant):
+    rng = np.random.default_rng(100 + variant)
+    system = random_diagram(rng, variant)
+    compiled = compile_system(system)
+    assert compiled.fallback_reason is None
+    for t, x, u in random_points(system, rng):
+        for params in (None, {"s": 1.3}):
+            # Three-term sums may round differently in the last bit.
+            np.testing.assert_allclose(compiled.dynamics(t, x, u, params),
+                                       system.dynamics(t, x, u, params), rtol=1e-13,
+                                       atol=1e-13)
+            np.testing.assert_allclose(compiled.output(t, x, u, params),
+                                       system.output(t, x, u, params), rtol=1e-13,
+                                       atol=1e-13)
+    timepts = np.linspace(0.0, 0.5, 26)
+    inputs = rng.normal(size=(system.ninputs, len(timepts)))
+    reference = ct.input_output_response(system, timepts, inputs, 0.0, **SOLVER)
+    response = compile_system(system).input_output_response(timepts, inputs, 0.0, **SOLVER)
+    np.testing.assert_allclose(response.outputs, reference.outputs, rtol=1e-9, atol=1e-9)
+
+
 # -- what cannot be ordered ---------------------------------------------------------
 
 def saturating_loop():
