@@ -244,8 +244,8 @@ def test_the_source_is_the_diagram_written_out_in_execution_order():
     # One line per block called, in the sorted order, the arm's update
     # last; the errors are the summing junctions' differences, written
     # where they are read, and the integrator is folded into the result.
-    calls = [line.rsplit("# ", 1)[1] for line in rhs.splitlines() if "# " in line]
-    assert calls == ["trajectory", "controller", "arm"]
+    calls = [line.rsplit("# block ", 1)[1] for line in rhs.splitlines() if "# block" in line]
+    assert calls == ["'trajectory'", "'controller'", "'arm'"]
     assert compiled.order.index("trajectory") < compiled.order.index("controller")
     assert "z6 - z2" in rhs and "array(" in rhs
 
@@ -276,6 +276,16 @@ def test_a_block_declared_on_floats_is_called_on_floats(rng):
     seen.clear()
     compile_system(undeclared).dynamics(0.0, [0.5])
     assert seen == {"arrays": np.ndarray}
+
+
+def test_any_block_name_is_only_a_comment_in_the_source():
+    plant = ct.ss(-1.0, 1.0, 1.0, 0.0, inputs="u", outputs="y", name="plant")
+    gain = ct.nlsys(None, lambda t, x, u, params: -2.0 * u, inputs="y", outputs="u",
+                    name="gain\nraise SystemExit")
+    system = ct.interconnect([plant, gain], outlist="y", name="odd_names")
+    compiled = compile_system(system)
+    assert "# block 'gain\\nraise SystemExit'" in compiled.source
+    np.testing.assert_array_equal(compiled.dynamics(0.0, [0.5]), system.dynamics(0.0, [0.5], []))
 
 
 def test_a_block_returning_the_wrong_number_of_values_is_named():

@@ -7,9 +7,9 @@ student would write the loop by hand::
 
     def rhs(t, x, u, call_0, params_0, call_1, params_1, update_2, params_2):
         z0, z1, z2, z3, z4, z5 = x.tolist()
-        z6, z7, z8, z9, z10, z11 = call_0(t, (), (), params_0)                 # trajectory
-        z12, z13 = call_1(t, (), (z0, z1, z6 - z0, ...), params_1)             # controller
-        d0, d1, d2, d3 = update_2(t, (z0, z1, z2, z3), (z12, z13), params_2)   # arm
+        z6, z7, z8, z9, z10, z11 = call_0(t, (), (), params_0)                 # block 'trajectory'
+        z12, z13 = call_1(t, (), (z0, z1, z6 - z0, ...), params_1)             # block 'controller'
+        d0, d1, d2, d3 = update_2(t, (z0, z1, z2, z3), (z12, z13), params_2)   # block 'arm'
         return array((d0, d1, d2, d3, z6 - z0, z7 - z1))
 
 Values travel as Python floats, not NumPy 2-vectors, because that is the
@@ -153,7 +153,7 @@ def write_function(name, nstates, ninputs, calls, results):
         inputs = _tuple(["0.0"] * call.ninputs) if call.inputs is None else \
             _tuple([expression(signal) for signal in call.inputs])
         lines.append(f"    {targets} = {call.kind}_{i}(t, {states}, {inputs}, params_{i})"
-                     f"  # {call.name}")
+                     f"  # block {call.name!r}")
     lines.append(f"    return array({_tuple(results)})")
     return "\n".join(lines) + "\n"
 
