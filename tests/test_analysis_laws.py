@@ -383,3 +383,19 @@ def test_pid_with_a_heavier_model_rests_with_the_integral_carrying_the_differenc
     # Without an integral nothing carries it: no rest point, and the analysis says so.
     with pytest.warns(RuntimeWarning, match="ki = 0: no rest point"):
         analysis.Linearizer("pid", scenario).rest_point((0.0, 0.0), ki=0.0)
+
+
+def _damped_pd(signals, model, gains):
+    """Kp e - Kv dq + G(q): damping on the joint rates, no rate error read."""
+    return (gains.kp * signals["e"] - gains.kv * signals["dq"]
+            + tc.gravity_torque(signals["q"], model))
+
+
+def test_a_law_that_reads_no_rate_error_is_analysed_without_warnings():
+    """The rate error is unread on purpose: no "unused output" warning (the
+    suite turns every warning into an error)."""
+    law = tc.Law("damped-pd", _damped_pd, reads=("q", "dq", "e"))
+    result = analysis.analyze(law, tc.Scenario(kp=400.0, kv=40.0), times=5)
+    assert result.stable
+    closed = tc.closed_loop(law)
+    assert "de[0]" in closed.output_labels     # still shown by the closed loop

@@ -45,7 +45,8 @@ from .laws import LAWS, get_law
 from .scenario import Scenario
 from .signals import JOINTS, indexed
 
-__all__ = ["closed_loop", "blocks", "scenario_params", "CLOSED_LOOP_OUTPUTS"]
+__all__ = ["closed_loop", "blocks", "scenario_params", "unread_outputs",
+           "CLOSED_LOOP_OUTPUTS"]
 
 #: Outputs of the closed loop, in order; ``q_d``, ``dq_d`` only when the
 #: trajectory block is in the diagram, ``tau_cmd`` only with a torque limit
@@ -175,14 +176,24 @@ def closed_loop(law, scenario=None, reference="trajectory"):
     if reference == "input":
         desired = ["q_d", "dq_d"] + (["ddq_d"] if law.feeds_forward else [])
         inplist = [name for base in desired for name in indexed(base)]
-    # A law without feed-forward leaves the generator's ddq_d unconnected
-    # on purpose; say so, rather than silence the check for every signal.
-    unused = []
-    if reference == "trajectory" and not law.feeds_forward:
-        unused = [f"trajectory.{name}" for name in indexed("ddq_d")]
     # Names are the wiring: with no explicit connection list, interconnect
     # joins every input to the output of the same name.
     return ct.interconnect(
         parts, inplist=inplist, outlist=outlist, inputs=inplist,
         outputs=outlist, name=f"closed_loop[{law.name}]",
-        check_unused=True, ignore_outputs=unused, params=scenario_params(scenario))
+        check_unused=True, ignore_outputs=unread_outputs(parts, outlist),
+        params=scenario_params(scenario))
+
+
+def unread_outputs(parts, outlist=()):
+    """``"block.signal"`` of every output no block reads and the diagram does not give out.
+
+    A law that does not feed forward leaves the generator's ``ddq_d``
+    unread, one that reads no ``de`` the rate error's: on purpose.  Naming
+    them to :func:`control.interconnect` (``ignore_outputs``) keeps its
+    check for every other signal, instead of silencing it.
+    """
+    read = {name for part in parts for name in part.input_labels}
+    given = set(outlist)
+    return [f"{part.name}.{name}" for part in parts for name in part.output_labels
+            if name not in read and name not in given and f"{part.name}.{name}" not in given]

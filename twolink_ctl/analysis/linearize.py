@@ -17,7 +17,7 @@ import control as ct
 import numpy as np
 
 from ..compiled import compile_system
-from ..diagram import blocks, closed_loop, scenario_params
+from ..diagram import blocks, closed_loop, scenario_params, unread_outputs
 from ..errors import ParameterError
 from ..laws import get_law
 from ..scenario import Scenario
@@ -121,14 +121,12 @@ def open_loop_at_torque(law, scenario=None, reference="input"):
             else:
                 external.setdefault(name, []).append(f"{part.name}.{name}")
     names = list(external)
-    # A law without feed-forward leaves the generator's ddq_d unread, on purpose.
-    unused = [] if reference == "input" or law.feeds_forward else \
-        [f"trajectory.{name}" for name in indexed("ddq_d")]
+    outlist = [f"controller.{n}" for n in indexed("tau")]
     return ct.interconnect(
         parts, connections=connections, inplist=[external[n] for n in names],
-        inputs=names, outlist=[f"controller.{n}" for n in indexed("tau")],
-        outputs=indexed("tau_cmd"), name=f"open_loop_at_torque[{law.name}]",
-        params=scenario_params(scenario), ignore_outputs=unused)
+        inputs=names, outlist=outlist, outputs=indexed("tau_cmd"),
+        name=f"open_loop_at_torque[{law.name}]", params=scenario_params(scenario),
+        ignore_outputs=unread_outputs(parts, outlist))
 
 
 # -- linearisation --------------------------------------------------------------
@@ -201,10 +199,11 @@ def _arm_state_loop(law, scenario):
     """
     law = get_law(law)
     outputs = indexed("q") + indexed("dq") + (indexed("eps") if law.integral_action else [])
-    unused = [] if law.feeds_forward else [f"trajectory.{n}" for n in indexed("ddq_d")]
-    return ct.interconnect(blocks(law, scenario, reference="trajectory"), outlist=outputs,
-                           outputs=outputs, name=f"closed_loop[{law.name}]$states",
-                           params=scenario_params(scenario), ignore_outputs=unused)
+    parts = blocks(law, scenario, reference="trajectory")
+    return ct.interconnect(parts, outlist=outputs, outputs=outputs,
+                           name=f"closed_loop[{law.name}]$states",
+                           params=scenario_params(scenario),
+                           ignore_outputs=unread_outputs(parts, outputs))
 
 
 class Linearizer:
