@@ -17,6 +17,7 @@ import contextlib
 import logging
 import math
 import os
+import re
 import sys
 import time
 
@@ -185,6 +186,11 @@ def _axis_label(name):
     base = _base(name)
     symbol = {"kp": "Kp", "kv": "Kv", "ki": "Ki"}.get(base, base)
     return f"{'model ' if base != name else ''}{symbol} [{_unit(name)}]"
+
+
+def _typeset_powers(label):
+    """``[1/s^3]`` as a figure shows units: the power raised (the terminal keeps ``^``)."""
+    return re.sub(r"\^(\d+)", r"$^{\1}$", label)
 
 
 def _help(name):
@@ -546,8 +552,8 @@ def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
         limit = result.scenario.kp * result.scenario.kv
         ax.axvline(limit, color="black", linestyle=":", linewidth=1.2,
                    label=f"Ki = Kp Kv = {format_number(limit)} (Routh-Hurwitz)")
-    ax.set_xlabel(_axis_label(x_name))
-    ax.set_ylabel(METRICS.get(metric, metric))
+    ax.set_xlabel(_typeset_powers(_axis_label(x_name)))
+    ax.set_ylabel(_typeset_powers(METRICS.get(metric, metric)))
     counts = ", ".join(f"{n} {s}" for s, n in _statuses(result).items())
     what = METRICS[metric].split(" [")[0].split(":")[0]
     title = f"{what.capitalize()} against {_axis_label(x_name).split(' [')[0]}, " \
