@@ -33,6 +33,7 @@ bit).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -160,9 +161,15 @@ def write_function(name, nstates, ninputs, calls, results):
 
 def compile_function(source, name):
     """The function `name` defined by `source` (made by :func:`write_function`)."""
+    return _functions(source)[name]
+
+
+@lru_cache(maxsize=256)
+def _functions(source):
+    # Every run of a law writes the same text: compile it once.
     namespace = {"array": np.array}
-    exec(compile(source, f"<compiled {name}>", "exec"), namespace)   # noqa: S102 -- our own text
-    return namespace[name]
+    exec(compile(source, "<compiled diagram>", "exec"), namespace)   # noqa: S102 -- our own text
+    return {name: value for name, value in namespace.items() if callable(value)}
 
 
 def array_call(function, block_name, count):
