@@ -95,17 +95,21 @@ def work_precision_table(table_by_law):
                                                 for law in laws], rows)
 
 
+def _setting(choice):
+    """``**method, rtol, atol** (worst error, calls, time per run``, unclosed."""
+    return (f"**{choice['method']}, rtol {choice['rtol']:.0e}, atol {choice['atol']:.0e}** "
+            f"(worst error {choice['worst_error_rad']:.1e} rad, "
+            f"{choice['rhs_calls_per_run']:.0f} RHS calls and "
+            f"{seconds(choice['wall_s_per_run'], 'ms')} per run")
+
+
 def default_line(choice):
     if choice is None:
         return "No candidate kept every law within the goal.\n"
     drake = choice["drake"]
     return (f"Cheapest setting within {choice['goal_rad']:.0e} rad on every sample of every "
-            f"law: **{choice['method']}, rtol {choice['rtol']:.0e}, atol "
-            f"{choice['atol']:.0e}** (worst error {choice['worst_error_rad']:.1e} rad, "
-            f"{choice['rhs_calls_per_run']:.0f} RHS calls and "
-            f"{seconds(choice['wall_s_per_run'], 'ms')} per run).  Drake: "
-            f"{seconds(drake['wall_s'], 'ms')} at {drake['error_rad']:.0e} rad, "
-            f"{drake['source']}.\n")
+            f"law: {_setting(choice)}).  Drake: {seconds(drake['wall_s'], 'ms')} at "
+            f"{drake['error_rad']:.0e} rad, {drake['source']}.\n")
 
 
 def accurate_line(choice):
@@ -113,11 +117,7 @@ def accurate_line(choice):
         return "No candidate kept every law within Drake's accuracy.\n"
     drake = choice["drake"]
     return (f"Cheapest setting within Drake's {drake['error_rad']:.0e} rad on every law: "
-            f"**{choice['method']}, rtol {choice['rtol']:.0e}, atol {choice['atol']:.0e}** "
-            f"(worst error {choice['worst_error_rad']:.1e} rad, "
-            f"{choice['rhs_calls_per_run']:.0f} RHS calls and "
-            f"{seconds(choice['wall_s_per_run'], 'ms')} per run: "
-            f"{choice['wall_s_per_run'] / drake['wall_s']:.1f}x Drake's "
+            f"{_setting(choice)}: {choice['wall_s_per_run'] / drake['wall_s']:.1f}x Drake's "
             f"{seconds(drake['wall_s'], 'ms')}; goal <= 2x).\n")
 
 
