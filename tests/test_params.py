@@ -1,5 +1,7 @@
 """Parameters through python-control's params: one diagram, other gains and arms."""
 
+import threading
+
 import control as ct
 import numpy as np
 import pytest
@@ -48,3 +50,36 @@ def test_scenario_params_list_every_number_the_blocks_read():
     assert p["ki"] == 10.0 and p["model_m1"] == 2.0 and p["m1"] == 1.0
     assert isinstance(p["trajectory"], tc.Sinusoid)
     assert tc.closed_loop("pid", tc.Scenario(ki=10.0)).params["ki"] == 10.0
+
+
+SCENARIOS_OF_ONE_STRUCTURE = [
+    tc.Scenario(), tc.Scenario(ki=50.0, kp=81.0), tc.Scenario(arm=tc.ArmParams(m2=1.7, payload=0.3)),
+    tc.Scenario(trajectory=tc.Quintic(end=(0.4, -0.2), duration=1.0)),
+    tc.Scenario(arm=tc.ArmParams(viscous=(0.2, 0.1), coulomb=(0.05, 0.0))),
+]
+OTHER_STRUCTURES = [
+    tc.Scenario(model=tc.ArmParams(m2=0.8)), tc.Scenario(tau_max=(60.0, 25.0)),
+    tc.Scenario(tau_max=(60.0, 25.0), anti_windup="clamp"),
+    tc.Scenario(tau_max=(60.0, 25.0), anti_windup="backcalc", backcalc_gain=0.3),
+]
+
+
+def test_runs_one_after_another_give_what_a_diagram_of_their_own_gives():
+    """simulate keeps one compiled loop per law and structure: the numbers of
+    each run, and nothing of the run before, decide its result."""
+    short = {"tf": 1.5, "samples": 151}
+    failures = []
+
+    def runs():   # in a thread of its own: the loops it keeps start empty
+        for scenario in (OTHER_STRUCTURES + SCENARIOS_OF_ONE_STRUCTURE) * 2:
+            scenario = scenario.replace(**short)
+            kept = tc.simulate("pid", scenario)
+            own = tc.simulate("pid", scenario, system=tc.closed_loop("pid", scenario))
+            if not (np.array_equal(kept.q, own.q) and np.array_equal(kept.tau, own.tau)
+                    and kept.nfev == own.nfev):
+                failures.append(scenario)
+
+    worker = threading.Thread(target=runs)
+    worker.start()
+    worker.join()
+    assert not failures

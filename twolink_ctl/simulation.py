@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -236,7 +237,8 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
     if progress is not None and not callable(progress):
         raise ParameterError("progress must be a function progress(t, tf)",
                              field="progress", value=progress)
-    system = closed_loop(law, scenario) if system is None else system
+    compiled = _compiled_loop(law, scenario) if system is None else compile_system(system)
+    system = compiled.system
     timepts = np.linspace(0.0, scenario.tf, scenario.samples)
     counted = CallCounter()
     watch = _Watch(system, scenario, timepts, counted, progress)
@@ -248,7 +250,7 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
         try:
             # The compiled evaluation of the diagram, integrated by
             # python-control; the outputs come in one pass afterwards.
-            response = compile_system(system).input_output_response(
+            response = compiled.input_output_response(
                 timepts, 0.0, x0, scenario_params(scenario), rhs_counter=counted,
                 solve_ivp_method=scenario.method,
                 ignore_errors=True, solve_ivp_kwargs=kwargs)
@@ -262,6 +264,32 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
             f"t = {response.time[-1]:.6g} s: {response.message}")
     return _result(law, scenario, response, _stop(response, timepts, watch),
                    counted.calls, wall_time)
+
+
+#: Compiled closed loops kept per thread, by law and the scenario's structure.
+_LOOPS = threading.local()
+_LOOPS_KEPT = 32
+
+
+def _compiled_loop(law, scenario):
+    """The compiled closed loop of `law` for `scenario`, built once per structure.
+
+    Only numbers travel as ``params`` (every run passes all of the
+    scenario's, :func:`scenario_params`), so the loop of one law serves
+    every scenario of the same structure: with or without a torque limit,
+    the same anti-windup, a model of its own or none.  Kept per thread, as
+    a compiled system holds the parameters of the run it serves.
+    """
+    key = (law, scenario.tau_max is not None, scenario.anti_windup, scenario.model is not None)
+    kept = getattr(_LOOPS, "kept", None)
+    if kept is None:
+        kept = _LOOPS.kept = {}
+    compiled = kept.get(key)
+    if compiled is None:
+        if len(kept) >= _LOOPS_KEPT:
+            kept.pop(next(iter(kept)))
+        compiled = kept[key] = compile_system(closed_loop(law, scenario))
+    return compiled
 
 
 def initial_state(system, scenario):
