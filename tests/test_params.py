@@ -10,7 +10,9 @@ import twolink_ctl as tc
 from twolink_ctl.simulation import initial_state
 
 T = np.linspace(0.0, 3.0, 301)
-SOLVER = {"solve_ivp_method": "DOP853", "solve_ivp_kwargs": {"rtol": 1e-11, "atol": 1e-11}}
+# LSODA: python-control's own evaluation is the slow side, and LSODA needs the
+# fewest calls (the default solver, see tests/benchmarks).
+SOLVER = {"solve_ivp_method": "LSODA", "solve_ivp_kwargs": {"rtol": 1e-11, "atol": 1e-11}}
 
 
 def response(law, params):
@@ -26,7 +28,7 @@ def response(law, params):
 ])
 def test_params_give_what_a_rebuilt_diagram_gives(law, override):
     via_params = response(law, override)
-    rebuilt = tc.simulate(law, tf=3.0, samples=301, method="DOP853", rtol=1e-11, atol=1e-11,
+    rebuilt = tc.simulate(law, tf=3.0, samples=301, method="LSODA", rtol=1e-11, atol=1e-11,
                           **override)
     labels = list(via_params.output_labels)
     for name, signal in (("q", rebuilt.q), ("tau", rebuilt.tau)):
