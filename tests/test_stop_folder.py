@@ -76,12 +76,12 @@ def test_ctrl_c_removes_only_the_runs_own_temporary_files(tmp_path, monkeypatch)
     foreign = tmp_path / ".ct.csv.4242-0badf00d.part"
     foreign.write_text("a concurrent writer's")
 
-    def killed_while_writing(result, out, options, writer):
-        # What a worker stopped in the middle of a figure leaves behind.
+    def killed_while_writing(law, scenario, out, options, progress=None):
+        # What a worker stopped in the middle of a file leaves behind.
         (out / f".ct_phase.png.{files.current_run_token()}.part").write_text("half")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(simulate_command, "_write_law_files", killed_while_writing)
+    monkeypatch.setattr(simulate_command, "simulate_law", killed_while_writing)
     status, _, stderr = run(simulate_main, "--law", "ct", *QUICK, "--out", tmp_path)
     assert (status, stderr) == (130, f"{PROG}: interrupted\n")
     assert names(tmp_path) == [foreign.name]

@@ -13,6 +13,7 @@ error.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -23,8 +24,10 @@ from pathlib import Path
 from .. import analysis, report
 from ..errors import SimulationError
 from ..files import atomic_writer
+from ..laws import get_law
 from . import common
 from .output import failure_reason
+from .workers import default_jobs, results_in_stages
 
 __all__ = ["build_parser", "main", "write_reports", "MAX_TIMES", "MAX_POINTS"]
 
@@ -93,9 +96,13 @@ def build_parser(prog=None):
                        help="for laws with integral action: simulate the "
                             "nonlinear arm at 0.8 and 1.25 x Kp*Kv over --tf "
                             "seconds (default: on; a few seconds)")
-    common.add_output_arguments(parser, os.path.join("results", "analysis"),
-                                figures_help="write the JSON and Markdown "
-                                             "reports only, no figures")
+    output = common.add_output_arguments(parser, os.path.join("results", "analysis"),
+                                         figures_help="write the JSON and Markdown "
+                                                      "reports only, no figures")
+    output.add_argument("--jobs", "-j", type=common.bounded_whole_argument(1, 256),
+                        metavar="N",
+                        help="laws analysed and figures drawn at the same time, in N "
+                             "processes (default: one per CPU; 1: one after another)")
     return parser
 
 
@@ -127,23 +134,33 @@ def _write_text(path, text):
         stream.write(text)
 
 
-def _write_figures(result, out, fmt, writer):
-    """The analysis figures of `result`; a failure is one line and exit status 1."""
+def write_figures(law, result, out, fmt, names=None):
+    """Write analysis figures `names` (default: all) of `result`; returns their FileWriter.
+
+    A failure is one line (and exit status 1); the figures written before
+    it are counted.  In a worker, `result` comes without its law, and
+    `law` says how to find it (:func:`~twolink_ctl.cli.common.law_spec`).
+    """
     from .. import plotting
 
+    result = _with_law(law, result)
+    writer = common.FileWriter()
+    names = plotting.analysis_figure_names(result) if names is None else list(names)
     started = time.time_ns()
     try:
-        written = plotting.save_analysis_figures(result, out, fmt=fmt)
+        writer.written += plotting.save_analysis_figures(result, out, fmt=fmt, names=names)
     except (OSError, ValueError, ArithmeticError, RuntimeError) as err:
         # The figures written before the failure are this run's: the folder
         # is locked, so no other run wrote them.
-        names = [f"{result.law.name}_{name}.{fmt}" for name in plotting.FIGURE_NAMES]
-        written = [Path(out) / name for name in names if _written_since(Path(out) / name,
-                                                                        started)]
+        paths = [Path(out) / f"{result.law.name}_{name}.{fmt}" for name in names]
+        writer.written += [path for path in paths if _written_since(path, started)]
         writer.problems.append(f"cannot write the figures of law {result.law.name} "
                                f"into {out}: {failure_reason(err)}")
-    writer.written += written
-    return written
+    return writer
+
+
+def _with_law(law, result):
+    return result if result.law is not None else dataclasses.replace(result, law=get_law(law))
 
 
 def _written_since(path, started):
@@ -167,16 +184,50 @@ def _check_before_writing(args):
     return scenario, laws, notes, at
 
 
-def _analyse(law, scenario, args, at):
-    """The analysis of one law, or a one-line reason why it failed."""
-    try:
-        return analysis.analyze(law, scenario, times=args.times, at=at,
-                                simulation=args.simulation_check and law.integral_action,
-                                simulation_tf=scenario.tf), None
-    except SimulationError as err:
-        return None, f"law {law.name}: the analysis failed: {err}"
-    except Exception as err:  # noqa: BLE001 - numerical failures, a law's own bug
-        return None, f"law {law.name}: the analysis failed: {common.describe_exception(err)}"
+def analyse_law(law, scenario, times, at, simulation_check, progress=None):
+    """The analysis of one law: ``(result, error, notes)``, in this process or a worker.
+
+    `result` is None if the analysis failed, and `error` then says why in
+    one line; `notes` are the first lines of the warnings it gave.  In a
+    worker `law` is how to find the law (:func:`~twolink_ctl.cli.common.law_spec`)
+    and the result comes back without it, for the caller to attach its own.
+    """
+    law_object = get_law(law)
+    result = error = None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            result = analysis.analyze(law_object, scenario, times=times, at=at,
+                                      simulation=simulation_check and law_object.integral_action,
+                                      simulation_tf=scenario.tf)
+        except SimulationError as err:
+            error = f"law {law_object.name}: the analysis failed: {err}"
+        except Exception as err:  # noqa: BLE001 - numerical failures, a law's own bug
+            error = (f"law {law_object.name}: the analysis failed: "
+                     f"{common.describe_exception(err)}")
+    if result is not None and isinstance(law, str):
+        result = dataclasses.replace(result, law=None)
+    notes = [str(w.message).strip().splitlines()[0] for w in caught
+             if str(w.message).strip()]
+    return result, error, notes
+
+
+#: The share of one law's work that is its analysis, when its figures are
+#: drawn too (for the progress bar).
+_ANALYSIS_SHARE = 0.35
+
+
+def _workers_for(args, laws):
+    """``(jobs, groups)``: worker processes, and parts each law's figures are drawn in."""
+    jobs = args.jobs or default_jobs()
+    if jobs == 1 or (len(laws) == 1 and args.no_plots):
+        return 1, 1
+    if args.no_plots:
+        return min(jobs, len(laws)), 1
+    from ..plotting import FIGURE_NAMES
+
+    groups = min(len(FIGURE_NAMES), max(2, -(-2 * jobs // len(laws))))
+    return min(jobs, len(laws) * groups), groups
 
 
 def run_command(args, parser, argv):
@@ -200,23 +251,32 @@ def run_command(args, parser, argv):
             import matplotlib
 
             matplotlib.use("Agg")
+        jobs, groups = _workers_for(args, laws)
+        parallel = jobs > 1
+        if parallel:
+            share_state_space_systems()
+        tasks = [(common.law_spec(law) if parallel else law, common.scenario_for(law, scenario),
+                  args.times, at, args.simulation_check) for law in laws]
+
+        def follow_up(index, outcome):
+            result = outcome[0]
+            if result is None or args.no_plots:
+                return []
+            from .. import plotting
+
+            parts = plotting.analysis_figure_groups(result, groups) if groups > 1 else [None]
+            return [(write_figures, (tasks[index][0], result, out.path, args.format, part))
+                    for part in parts]
+
         started = time.perf_counter()
-        for law in laws:
-            result, error = _analyse(law, common.scenario_for(law, scenario), args, at)
-            if result is None:
-                console.error(error)
-                out.outcome(law.name, "failed", error)
-                continue
-            problems = len(out.writer.problems)
-            figures = [] if args.no_plots else \
-                _write_figures(result, out.path, args.format, out.writer)
-            write_reports(result, out.path, figures, out.writer)
-            verdicts[law.name] = {"stable": bool(result.stable), "verdict": result.verdict}
-            console.say(report.terminal_report(result))
-            console.say()
-            for problem in out.writer.problems[problems:]:
-                console.error(problem)
-            out.outcome(law.name, "failed" if out.writer.problems[problems:] else "ok")
+        console.progress.restart()
+        with results_in_stages(analyse_law, tasks, follow_up, jobs, draws=not args.no_plots,
+                               progress=_progress(console, laws),
+                               first_share=1.0 if args.no_plots else _ANALYSIS_SHARE) \
+                as outcomes:
+            for law, ((result, error, law_notes), writers) in zip(laws, outcomes):
+                _report_law(console, out, law, result, error, law_notes, writers, verdicts)
+        console.progress.clear()
         problems = len(out.writer.problems)
         status = out.finish()
         for problem in out.writer.problems[problems:]:
@@ -225,6 +285,76 @@ def run_command(args, parser, argv):
     console.say(f"wrote {files} file{'s' if files != 1 else ''} to {out.path}{os.sep} in "
                 f"{time.perf_counter() - started:.1f} s")
     return common.exit_status(status)
+
+
+def _progress(console, laws):
+    def show(fractions):
+        done = sum(f >= 1.0 for f in fractions)
+        label = f"law {laws[0].name}" if len(laws) == 1 else f"{done} of {len(laws)} laws done"
+        console.progress.update(sum(fractions) / len(fractions), label)
+    return show
+
+
+def _report_law(console, out, law, result, error, notes, writers, verdicts):
+    """Print one law's report, write its reports, and note its outcome in the run."""
+    for note in notes:
+        # Warnings of a worker come back as text: say them as this process' own.
+        warnings.warn(note, stacklevel=1)
+    if result is None:
+        console.error(error)
+        out.outcome(law.name, "failed", error)
+        return
+    if result.law is not law:
+        result = dataclasses.replace(result, law=law)
+    problems = len(out.writer.problems)
+    figures = []
+    for writer in writers:
+        out.writer.extend(writer)
+        figures += writer.written
+    write_reports(result, out.path, _in_order(figures, law), out.writer)
+    verdicts[law.name] = {"stable": bool(result.stable), "verdict": result.verdict}
+    console.say(report.terminal_report(result))
+    console.say()
+    for problem in out.writer.problems[problems:]:
+        console.error(problem)
+    out.outcome(law.name, "failed" if out.writer.problems[problems:] else "ok")
+
+
+def _in_order(figures, law):
+    """Figure paths of `law` in the order of :data:`~twolink_ctl.plotting.FIGURE_NAMES`."""
+    from ..plotting import FIGURE_NAMES
+
+    order = {name: k for k, name in enumerate(FIGURE_NAMES)}
+    return sorted(figures, key=lambda path: order.get(Path(path).stem[len(law.name) + 1:],
+                                                      len(order)))
+
+
+def share_state_space_systems():
+    """Let state-space systems travel between processes.
+
+    python-control's :class:`~control.StateSpace` holds functions made on
+    the fly, which cannot be pickled; an analysis holds several.  Each
+    travels as its matrices and signal names instead, rebuilt on arrival;
+    only pickling between this command's processes is affected.
+    """
+    from multiprocessing.reduction import ForkingPickler
+
+    import control
+
+    ForkingPickler.register(control.StateSpace, _reduce_state_space)
+
+
+def _reduce_state_space(system):
+    return _state_space, (system.A, system.B, system.C, system.D, system.dt,
+                          system.input_labels, system.output_labels, system.state_labels,
+                          system.name)
+
+
+def _state_space(a, b, c, d, dt, inputs, outputs, states, name):
+    import control
+
+    return control.ss(a, b, c, d, dt, inputs=inputs, outputs=outputs, states=states,
+                      name=name)
 
 
 def main(argv=None):

@@ -31,10 +31,11 @@ from ..files import atomic_writer
 from ..laws import get_law
 from . import common
 from .common import Column, Table, format_number
-from .workers import default_jobs, results_in_order
+from .workers import default_jobs, results_in_stages
 
 __all__ = ["build_parser", "main", "COMPARISON_COLUMNS", "comparison_rows",
-           "write_comparison_csv", "summary_table", "run_law", "LawOutcome"]
+           "write_comparison_csv", "summary_table", "run_law", "simulate_law",
+           "draw_figures", "draw_gif", "drawing_tasks", "LawOutcome"]
 
 #: Columns of ``comparison.csv``, one row per law (errors [rad], torques
 #: [N m], wall time [s]).
@@ -115,8 +116,9 @@ def build_parser(prog=None):
                              "(default: only write them)")
     output.add_argument("--jobs", "-j", type=common.bounded_whole_argument(1, 256),
                         metavar="N",
-                        help="laws simulated at the same time, in N processes "
-                             "(default: one per CPU; 1: one after another)")
+                        help="laws simulated and figures drawn at the same time, in "
+                             "N processes, also for one law (default: one per CPU; "
+                             "1: one after another, in this process)")
     return parser
 
 
@@ -255,28 +257,12 @@ def _save_figure(writer, make, path, options):
     writer(path, lambda target: plotting.save_figure(make(), target, format=options.format))
 
 
-def _write_law_files(result, out, options, writer):
-    """Every file of one law's run, through `writer`."""
-    name = result.law.name
-    writer(out / f"{name}.csv", result.to_csv)
-    if options.plots:
-        from .. import plotting
+def simulate_law(law, scenario, out, options, progress=None):
+    """Simulate `law` on `scenario` and write its CSV file into `out`.
 
-        for suffix, figure in plotting.FIGURES.items():
-            log = {"log": True} if suffix == "errors" and options.log_errors else {}
-            _save_figure(writer, lambda figure=figure, log=log: figure(result, **log),
-                         out / f"{name}_{suffix}.{options.format}", options)
-    if options.animate:
-        from ..plotting import save_arm_gif
-
-        writer(out / f"{name}_arm.gif", lambda path: save_arm_gif(result, path))
-
-
-def run_law(law, scenario, out, options, progress=None):
-    """Simulate `law` on `scenario` and write its files into `out`.
-
-    The work of one law, in this process or in a worker.  `law` is a
-    :class:`~twolink_ctl.Law` or, in a worker, how to find it
+    The first part of the work on one law, in this process or in a
+    worker; :func:`draw_figures` and :func:`draw_gif` do the rest.  `law`
+    is a :class:`~twolink_ctl.Law` or, in a worker, how to find it
     (:func:`~twolink_ctl.cli.common.law_spec`); the result then comes back
     without it, for the caller to attach its own.  A failed simulation is
     reported in the outcome, not raised.
@@ -299,11 +285,68 @@ def run_law(law, scenario, out, options, progress=None):
                 outcome.error = (f"law {law_object.name} diverged at t = 0 s, before "
                                  "the first sample: nothing to write")
             else:
-                with _figures_for(options):
-                    _write_law_files(result, Path(out), options, outcome.writer)
+                outcome.writer(Path(out) / f"{law_object.name}.csv", result.to_csv)
                 outcome.result = result if not isinstance(law, str) else \
                     dataclasses.replace(result, law=None)
     outcome.solver_notes = solver_notes(caught)
+    return outcome
+
+
+def _with_law(law, result):
+    """`result` with its law: in a worker it comes without one (see :func:`simulate_law`)."""
+    return result if result.law is not None else dataclasses.replace(result, law=get_law(law))
+
+
+def draw_figures(law, result, out, options, names=None):
+    """Write figures `names` (default: all) of one law's run; returns their FileWriter."""
+    from .. import plotting
+
+    result = _with_law(law, result)
+    writer = common.FileWriter()
+    with _figures_for(options):
+        for suffix in (plotting.FIGURES if names is None else names):
+            figure = plotting.FIGURES[suffix]
+            log = {"log": True} if suffix == "errors" and options.log_errors else {}
+            _save_figure(writer, lambda figure=figure, log=log: figure(result, **log),
+                         Path(out) / f"{result.law.name}_{suffix}.{options.format}", options)
+    return writer
+
+
+def draw_gif(law, result, out):
+    """Write ``LAW_arm.gif`` of one law's run; returns its FileWriter."""
+    from ..plotting import save_arm_gif
+
+    result = _with_law(law, result)
+    writer = common.FileWriter()
+    writer(Path(out) / f"{result.law.name}_arm.gif", lambda path: save_arm_gif(result, path))
+    return writer
+
+
+def drawing_tasks(law, result, out, options, groups=1):
+    """The files still to draw for one law's run: ``[(callable, args), ...]``.
+
+    The GIF first (it takes longest), then the figures in `groups` parts
+    of about equal cost (:func:`~twolink_ctl.plotting.figure_groups`).
+    """
+    tasks = [(draw_gif, (law, result, out))] if options.animate else []
+    if options.plots:
+        from .. import plotting
+
+        parts = plotting.figure_groups(groups) if groups > 1 else [None]
+        tasks += [(draw_figures, (law, result, out, options, part)) for part in parts]
+    return tasks
+
+
+def run_law(law, scenario, out, options, progress=None):
+    """Simulate `law` on `scenario` and write all its files into `out`.
+
+    :func:`simulate_law` followed by its :func:`drawing_tasks`, in this
+    process; a failed simulation is reported in the outcome, not raised.
+    """
+    outcome = simulate_law(law, scenario, out, options, progress)
+    if outcome.result is not None:
+        for call, args in drawing_tasks(law, outcome.result, out, options):
+            outcome.writer.extend(call(*args))
     return outcome
 
 
@@ -418,6 +461,32 @@ def _report(console, out, table, law, outcome):
     return result
 
 
+#: The share of one law's work that is its simulation, when its figures are
+#: drawn too (for the progress bar).
+_SIMULATION_SHARE = 0.15
+
+
+def _workers_for(args, laws, options):
+    """``(jobs, groups)``: worker processes, and parts each law's figures are drawn in.
+
+    Windows (``--show``) belong to this process: then one law after
+    another, here.  Otherwise ``--jobs`` workers (default one per CPU),
+    no more than there is work for; each law's figures are split so that
+    every worker draws even for one law, in parts small enough for the
+    last ones to end together.
+    """
+    jobs = 1 if args.show else (args.jobs or default_jobs())
+    drawn = options.plots or options.animate
+    if jobs == 1 or (len(laws) == 1 and not drawn):
+        return 1, 1
+    groups = 0
+    if options.plots:
+        from .. import plotting
+
+        groups = min(len(plotting.FIGURES), max(2, -(-2 * jobs // len(laws))))
+    return min(jobs, len(laws) * max(1, groups + options.animate)), max(1, groups)
+
+
 def run_command(args, parser, argv):
     """The body of the command: check, simulate, print, write.
 
@@ -450,20 +519,27 @@ def run_command(args, parser, argv):
             console.warn(note)
         draws = options.plots or options.animate
         headless = _use_backend(args.show) if draws else True
-        # Windows (--show) belong to this process: then one law after another.
-        jobs = 1 if args.show else (args.jobs or default_jobs())
-        parallel = jobs > 1 and len(laws) > 1
+        jobs, groups = _workers_for(args, laws, options)
+        parallel = jobs > 1
         tasks = [(common.law_spec(law) if parallel else law, common.scenario_for(law, scenario),
                   out.path, options) for law in laws]
+
+        def follow_up(index, outcome):
+            if outcome.result is None:
+                return []
+            return drawing_tasks(tasks[index][0], outcome.result, out.path, options, groups)
 
         started = time.perf_counter()
         console.say(_describe(scenario, args, laws))
         table = summary_table(laws)
         console.say(table.header())
         console.progress.restart()
-        with results_in_order(run_law, tasks, jobs, draws=draws,
-                              progress=_progress(console, laws)) as outcomes:
-            for law, outcome in zip(laws, outcomes):
+        with results_in_stages(simulate_law, tasks, follow_up, jobs, draws=draws,
+                               progress=_progress(console, laws),
+                               first_share=_SIMULATION_SHARE if draws else 1.0) as outcomes:
+            for law, (outcome, writers) in zip(laws, outcomes):
+                for writer in writers:
+                    outcome.writer.extend(writer)
                 result = _report(console, out, table, law, outcome)
                 if result is not None:
                     results.append(result)

@@ -5,6 +5,7 @@ module              what it holds
 ==================  ===========================================================
 :mod:`.style`       the palette (joints, laws), titles, making and saving figures
 :mod:`.layout`      the layout engine of the grids of axes (cheap to run)
+:mod:`.formulas`    one mathtext parser shared by every figure of a process
 :mod:`.run`         the figures of one simulation run and :func:`save_run_figures`
 :mod:`.compare`     several runs on shared axes, labelled by what differs
 :mod:`.analysis`    pole map, Bode, Nyquist, margins, Ki sweep
@@ -26,8 +27,9 @@ Examples
 'tracking error $e = q_d - q$ [rad]'
 """
 
-from .analysis import (FIGURE_NAMES, bode_figure, ki_sweep_figure, margins_figure,
-                       nyquist_figure, pole_map, save_analysis_figures)
+from .analysis import (FIGURE_NAMES, analysis_figure_groups, analysis_figure_names,
+                       bode_figure, ki_sweep_figure, margins_figure, nyquist_figure, pole_map,
+                       save_analysis_figures)
 from .animation import DEFAULT_FPS, MAX_FRAMES, GifWriter, arm_animation, save_arm_gif
 from .compare import comparison_errors_figure, run_labels, run_styles
 from .run import (FIGURES, angles_figure, error_norm, errors_figure, figure_groups,
@@ -43,7 +45,8 @@ __all__ = [
     "tool_path_figure", "torques_figure", "errors_figure", "summary_figure",
     "comparison_errors_figure", "run_labels", "run_styles",
     "pole_map", "bode_figure", "nyquist_figure", "margins_figure", "ki_sweep_figure",
-    "save_analysis_figures", "save_run_figures", "figure_groups", "save_figure",
+    "save_analysis_figures", "analysis_figure_names", "analysis_figure_groups",
+    "save_run_figures", "figure_groups", "save_figure",
     "arm_animation", "save_arm_gif", "GifWriter",
     "figure_title", "scenario_note", "law_style", "pyplot_figures",
     "nominal_torque", "error_norm",

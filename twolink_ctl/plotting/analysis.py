@@ -28,12 +28,13 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from .style import (JOINT_STYLES, log_axis, new_figure, save_figure, scenario_note, styled,
-                    wrap_list)
+from .layout import figure_legend_below
+from .style import (JOINT_STYLES, log_axis, new_figure, save_figure, scenario_note,
+                    set_suptitle, styled, wrap_list)
 
 __all__ = ["pole_map", "bode_figure", "nyquist_figure", "margins_figure",
            "ki_sweep_figure", "save_analysis_figures", "save_figures", "FIGURE_NAMES",
-           "margin_text"]
+           "margin_text", "analysis_figure_names", "analysis_figure_groups", "ANALYSIS_COST"]
 
 #: Figure names (without the law prefix and extension) that
 #: :func:`save_analysis_figures` writes; ``ki_sweep`` for laws with integral action.
@@ -51,6 +52,10 @@ _NEGATIVE_FREQUENCIES = ["--", ":"]
 #: dashes then fall exactly on joint 1's wide ones.
 _NYQUIST_DASHES = {"lines.scale_dashes": False, "lines.dashed_pattern": (6.0, 3.5),
                    "lines.dotted_pattern": (1.2, 3.0)}
+
+
+#: Width of the pole map's colorbar, relative to the zoom panel beside it.
+_COLORBAR_WIDTH = 0.05
 
 
 def _frozen(analysis):
@@ -83,8 +88,10 @@ def pole_map(analysis):
     shows.
     """
     along, rest = _frozen(analysis), analysis.rest
-    fig, (whole, zoom) = new_figure(1, 2, size=(12, 5.2), layout="constrained",
-                                  width_ratios=(1.25, 1))
+    # The colorbar in a narrow column of its own: the grid's layout engine
+    # places it with the other axes, measuring only its labels.
+    fig, (whole, zoom, bar) = new_figure(1, 3, size=(12, 5.2),
+                                         width_ratios=(1.25, 1, _COLORBAR_WIDTH))
     times = np.concatenate([np.full(len(p), point.t)
                             for p, point in zip(along.poles, along.points)])
     poles = np.concatenate(along.poles)
@@ -124,9 +131,9 @@ def pole_map(analysis):
     if abs(dominant.imag) > 1e-4 * abs(dominant):
         shown += f" {'+' if dominant.imag > 0 else '-'} {abs(dominant.imag):.4g}j"
     zoom.set_title(f"zoom on the dominant pole near {shown}")
-    fig.colorbar(cloud, ax=zoom, label="time $t_k$ [s]")
-    fig.suptitle(_title(analysis, f"closed-loop poles, frozen time and at rest "
-                                  f"({along.verdict})"))
+    fig.colorbar(cloud, cax=bar, label="time $t_k$ [s]")
+    set_suptitle(fig, _title(analysis, f"closed-loop poles, frozen time and at rest "
+                                       f"({along.verdict})"))
     return fig
 
 
@@ -177,7 +184,7 @@ def bode_figure(analysis):
     """
     margins = analysis.margins
     loops = margins.joint_loops()
-    fig, axes = new_figure(2, 1, size=(8, 6.5), layout="constrained", sharex=True)
+    fig, axes = new_figure(2, 1, size=(8, 6.5), sharex=True)
     with np.errstate(all="ignore"):
         ct.bode_plot(loops, omega_limits=_frequency_limits(loops, margins), dB=True,
                      display_margins=True, ax=np.array(axes).reshape(2, 1),
@@ -194,7 +201,7 @@ def bode_figure(analysis):
     subtitle = (f"joints 1 and 2: {texts[0]}" if texts[0] == texts[1] else
                 "\n".join(f"joint {j + 1}: {t}" for j, t in enumerate(texts)))
     magnitude.set_title(subtitle, fontsize=9)
-    fig.suptitle(_title(analysis, f"loop at the torques, {margins.point.label}"))
+    set_suptitle(fig, _title(analysis, f"loop at the torques, {margins.point.label}"))
     magnitude.legend(loc="upper right")
     phase.set_ylabel("phase [deg]")
     magnitude.set_ylabel("|L(jω)| [dB]")
@@ -216,7 +223,7 @@ def _nyquist_legend(fig):
                        label="ω < 0 (mirror image)"),
                 Line2D([], [], color="0.25", linestyle=_POSITIVE_FREQUENCIES[1],
                        label="large arcs, scaled down")]
-    return fig.legend(handles=handles, loc="outside lower center", ncols=5)
+    return figure_legend_below(fig, handles=handles, ncols=5)
 
 
 @styled
@@ -237,7 +244,7 @@ def nyquist_figure(analysis):
 def _nyquist_figure(analysis):
     margins = analysis.margins
     loops = margins.joint_loops()
-    fig, (whole, near) = new_figure(1, 2, size=(11, 5.4), layout="constrained")
+    fig, (whole, near) = new_figure(1, 2, size=(11, 5.4))
     # The zoom holds the unit circle and every phase crossover, -1/gm.
     crossings = [1 / m.gain_margin for m in margins.joints
                  if math.isfinite(m.gain_margin) and m.gain_margin > 0]
@@ -279,7 +286,8 @@ def _nyquist_figure(analysis):
         else:
             ax.set_title("whole contour: solid ω > 0, dashed ω < 0, dotted arcs scaled")
     _nyquist_legend(fig)
-    fig.suptitle(_title(analysis, f"Nyquist plot of each joint's loop, {margins.point.label}"))
+    set_suptitle(fig, _title(analysis,
+                             f"Nyquist plot of each joint's loop, {margins.point.label}"))
     return fig
 
 
@@ -368,21 +376,56 @@ def ki_sweep_figure(analysis):
     return fig
 
 
-def save_analysis_figures(analysis, out_dir, fmt="png"):
-    """Write every figure of `analysis` into `out_dir` as ``LAW_NAME.fmt``.
+#: Each figure of an analysis, by name.
+_MAKERS = {"poles": pole_map, "bode": bode_figure, "nyquist": nyquist_figure,
+           "margins": margins_figure, "ki_sweep": ki_sweep_figure}
+
+#: What each figure costs to draw and write, relative to the pole map
+#: (measured on this project's machine): for splitting them between workers.
+ANALYSIS_COST = {"poles": 1.0, "bode": 1.0, "nyquist": 1.2, "margins": 0.7,
+                 "ki_sweep": 0.6}
+
+
+def analysis_figure_names(analysis):
+    """The figures `analysis` has, in order: ``ki_sweep`` only with integral action."""
+    return [name for name in FIGURE_NAMES
+            if name != "ki_sweep" or getattr(analysis, "ki_sweep", None) is not None]
+
+
+def analysis_figure_groups(analysis, count):
+    """The figures of `analysis` in `count` groups of about equal cost.
+
+    For drawing them in `count` worker processes, one
+    :func:`save_analysis_figures` call per group; largest first, each to
+    the group with the least so far.
+    """
+    groups, totals = [[] for _ in range(max(1, count))], [0.0] * max(1, count)
+    for name in sorted(analysis_figure_names(analysis), key=lambda n: -ANALYSIS_COST[n]):
+        k = totals.index(min(totals))
+        groups[k].append(name)
+        totals[k] += ANALYSIS_COST[name]
+    return [group for group in groups if group]
+
+
+def save_analysis_figures(analysis, out_dir, fmt="png", names=None):
+    """Write the figures of `analysis` into `out_dir` as ``LAW_NAME.fmt``.
 
     Each file is written under a temporary name and renamed into place
-    (:func:`~.style.save_figure`).  Returns the list of paths written.
+    (:func:`~.style.save_figure`).  `names` (default: every figure the
+    analysis has, :func:`analysis_figure_names`) picks some, so that
+    several calls can share them out between worker processes.  Returns
+    the list of paths written.
     """
     out_dir = Path(out_dir)
-    makers = [("poles", pole_map), ("bode", bode_figure), ("nyquist", nyquist_figure),
-              ("margins", margins_figure)]
-    if getattr(analysis, "ki_sweep", None) is not None:
-        makers.append(("ki_sweep", ki_sweep_figure))
+    names = analysis_figure_names(analysis) if names is None else list(names)
+    unknown = [name for name in names if name not in _MAKERS]
+    if unknown:
+        raise ValueError(f"unknown figure {unknown[0]!r}; the figures are "
+                         f"{', '.join(FIGURE_NAMES)}")
     written = []
-    for name, make in makers:
+    for name in names:
         path = out_dir / f"{analysis.law.name}_{name}.{fmt}"
-        written.append(save_figure(make(analysis), path, format=fmt))
+        written.append(save_figure(_MAKERS[name](analysis), path, format=fmt))
     return written
 
 

@@ -11,17 +11,21 @@ margin            what sets it
 ================  ===========================================================
 left              the y label, and the widest y tick label (the strings the
                   axis' locator and formatter give, measured as text)
-right             a legend placed to the right of the axes
+right             a legend placed to the right of the axes; the y label and
+                  tick labels of an axes that has them on the right (a
+                  colorbar in a column of its own)
 top               the axes title (its lines), a y offset text ("1e-5"), and
                   for the top row the figure's title
 bottom            the x tick labels and x label (when shown), a legend
-                  placed below the axes
+                  placed below the axes, and for the bottom row a figure
+                  legend at the foot of the page (:func:`figure_legend_below`)
 ================  ===========================================================
 
 and places the grid of axes with those margins, column by column and row
 by row (width and height ratios kept).  It suits the figures here:
 rectangular grids of 2-D axes with legends to the right, below, or
-inside; 3-D axes and colorbars keep matplotlib's layouts.
+inside; 3-D axes keep matplotlib's layouts, and a colorbar takes a column
+of the grid (``fig.colorbar(mappable, cax=ax)``).
 
 :func:`~.style.save_figure` runs the engine once and writes the figure
 without a layout engine, so ``savefig`` skips its extra draw; the engine
@@ -34,7 +38,7 @@ import matplotlib
 from matplotlib.layout_engine import LayoutEngine
 from matplotlib.legend import Legend
 
-__all__ = ["MarginLayout", "set_suptitle"]
+__all__ = ["MarginLayout", "set_suptitle", "figure_legend_below"]
 
 #: Space kept between neighbouring pieces and at the figure's edge [points].
 PAD = 4.0
@@ -56,6 +60,7 @@ class MarginLayout(LayoutEngine):
         super().__init__(**kwargs)
         self._params = {"pad": pad}
         self.suptitle = None
+        self.footers = []
 
     def set(self, *, pad=None):
         if pad is not None:
@@ -67,12 +72,16 @@ class MarginLayout(LayoutEngine):
         grid = _grid(fig)
         if grid is None:
             return
+        # A legend's size does not depend on where its axes are: measured once.
+        legends = {}
         # Twice: tick labels depend on the axes' size (a longer axis gets more
-        # ticks, with more digits), which the first placement changes.
+        # ticks, with more digits), and a legend's distance from its axes on
+        # the axes' width, both of which the first placement changes.
         for _ in range(2):
-            self._place(fig, *grid)
+            self._place(fig, *grid, legends)
 
-    def _place(self, fig, gridspec, placed):
+    def _place(self, fig, gridspec, placed, legends):
+        """Place the axes of `placed` on `gridspec`; `legends` keeps legend sizes."""
         renderer = fig.canvas.get_renderer()
         to_inches = 1.0 / fig.dpi
         pad = self._params["pad"] / 72.0
@@ -80,7 +89,7 @@ class MarginLayout(LayoutEngine):
         left, right = [0.0] * ncols, [0.0] * ncols
         top, bottom = [0.0] * nrows, [0.0] * nrows
         for ax, rows, cols in placed:
-            need = _margins(ax, renderer)
+            need = _margins(ax, renderer, legends)
             left[cols.start] = max(left[cols.start], need["left"] * to_inches)
             right[cols.stop - 1] = max(right[cols.stop - 1], need["right"] * to_inches)
             top[rows.start] = max(top[rows.start], need["top"] * to_inches)
@@ -98,6 +107,14 @@ class MarginLayout(LayoutEngine):
             scratch.set_fontsize(matplotlib.rcParams["figure.titlesize"])
             scratch.set_text(fig.get_suptitle())
             head = scratch.get_window_extent(renderer).height * to_inches + 0.02 * height
+        # Figure legends at the foot of the page (figure_legend_below).
+        for legend in self.footers:
+            if legend.get_visible():
+                size = legends.get(id(legend))
+                if size is None:
+                    box = legend.get_window_extent(renderer)
+                    size = legends[id(legend)] = (box.width, box.height)
+                bottom[-1] += size[1] * to_inches + pad
         xs = _spans(width, left, right, gridspec.get_width_ratios(), pad, 0.0)
         ys = _spans(height, top, bottom, gridspec.get_height_ratios(), pad, head)
         for ax, rows, cols in placed:
@@ -198,22 +215,26 @@ def _scratch(fig):
 _SCRATCH = {}
 
 
-def _margins(ax, renderer):
-    """What one axes needs round it [pixels]: ``left, right, top, bottom``."""
+def _margins(ax, renderer, legends=None):
+    """What one axes needs round it [pixels]: ``left, right, top, bottom``.
+
+    `legends` keeps the size of each legend measured, by ``id``.
+    """
     points = renderer.points_to_pixels
     need = {"left": 0.0, "right": 0.0, "top": 0.0, "bottom": 0.0}
     tick = points(3.5 + 3.5)              # tick length plus its pad
     label_pad = points(4.0)
-    # y: tick labels and label on the left.
+    # y: tick labels and label on the left (on the right for a colorbar).
+    side = "right" if ax.yaxis.get_label_position() == "right" else "left"
     strings, formatter = _tick_labels(ax.yaxis)
     sample = ax.yaxis.get_major_ticks(1)[0].label1
-    if _labels_shown(ax.yaxis, "labelleft") and any(strings):
+    if _labels_shown(ax.yaxis, f"label{side}") and any(strings):
         extents = [_string_extent(sample, s, renderer) for s in strings if s]
-        need["left"] += max(w for w, _ in extents) + tick
+        need[side] += max(w for w, _ in extents) + tick
         # The top label is centred on the axes' edge: half of it sticks out.
         need["top"] = max(need["top"], max(h for _, h in extents) / 2)
     if ax.yaxis.label.get_visible() and ax.yaxis.label.get_text():
-        need["left"] += ax.yaxis.label.get_window_extent(renderer).width + label_pad
+        need[side] += ax.yaxis.label.get_window_extent(renderer).width + label_pad
     offset = formatter.get_offset() if hasattr(formatter, "get_offset") else ""
     if offset:
         need["top"] += _string_extent(ax.yaxis.offsetText, offset, renderer)[1] + label_pad
@@ -234,20 +255,26 @@ def _margins(ax, renderer):
     # A legend outside: to the right, or below.
     for child in ax.get_children():
         if isinstance(child, Legend) and child.get_visible():
-            _legend_margin(ax, child, renderer, need)
+            _legend_margin(ax, child, renderer, need, {} if legends is None else legends)
     return need
 
 
-def _legend_margin(ax, legend, renderer, need):
-    box = legend.get_window_extent(renderer)
+def _legend_margin(ax, legend, renderer, need, sizes):
     frame = ax.get_window_extent(renderer)
     anchor = legend.get_bbox_to_anchor()
-    if anchor.x0 >= frame.x1 - 1:          # to the right of the axes
-        need["right"] = max(need["right"], box.width + (anchor.x0 - frame.x1)
+    right, below = anchor.x0 >= frame.x1 - 1, anchor.y1 <= frame.y0 + 1
+    if not (right or below):               # inside the axes: no margin
+        return
+    size = sizes.get(id(legend))
+    if size is None:
+        box = legend.get_window_extent(renderer)
+        size = sizes[id(legend)] = (box.width, box.height)
+    if right:
+        need["right"] = max(need["right"], size[0] + (anchor.x0 - frame.x1)
                             + renderer.points_to_pixels(4.0))
-    elif anchor.y1 <= frame.y0 + 1:        # below the axes, under the x label
+    else:                                  # below the axes, under the x label
         drop = frame.y0 - anchor.y1
-        need["bottom"] = max(need["bottom"], drop + box.height
+        need["bottom"] = max(need["bottom"], drop + size[1]
                              + renderer.points_to_pixels(4.0))
 
 
@@ -258,3 +285,16 @@ def set_suptitle(fig, text, **kwargs):
     if isinstance(engine, MarginLayout):
         engine.suptitle = title
     return title
+
+
+def figure_legend_below(fig, **kwargs):
+    """A legend for the whole figure at the foot of the page, below every axes.
+
+    ``fig.legend(loc="lower center", ...)``; a :class:`MarginLayout` makes
+    room for it under the bottom row.
+    """
+    legend = fig.legend(loc="lower center", **kwargs)
+    engine = fig.get_layout_engine()
+    if isinstance(engine, MarginLayout):
+        engine.footers.append(legend)
+    return legend

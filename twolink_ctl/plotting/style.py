@@ -42,6 +42,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from ..files import atomic_path
+from .formulas import share_mathtext
 from .layout import MarginLayout, set_suptitle
 
 __all__ = [
@@ -520,16 +521,18 @@ def save_figure(fig, path, format=None, dpi=DPI, metadata=None):
     if not (isinstance(dpi, (int, float)) and math.isfinite(dpi) and dpi > 0):
         raise ValueError(f"dpi must be a positive number, got {dpi!r}")
     extra = {"pil_kwargs": {"compress_level": PNG_COMPRESSION}} if format == "png" else {}
+    share_mathtext(fig)
     engine = fig.get_layout_engine()
-    if isinstance(engine, MarginLayout):
+    if engine is not None:
         # Lay out once, then save without the engine: savefig would
-        # otherwise draw the whole figure once more just to lay it out.
+        # otherwise draw the whole figure once more just to lay it out,
+        # and then lay it out again in the real draw.
         engine.execute(fig)
         fig.set_layout_engine(None)
     try:
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format=format, dpi=dpi, metadata=metadata, **extra)
     finally:
-        if isinstance(engine, MarginLayout):
+        if engine is not None:
             fig.set_layout_engine(engine)
     return path
