@@ -135,10 +135,15 @@ def cli_table(cli):
 def sweep_line(sweep):
     if "skipped" in sweep:
         return f"Sweep: skipped ({sweep['skipped']}).\n"
+    fresh = ""
+    if "fresh_workers_speedup" in sweep:
+        fresh = (f"; with workers started for it (their start imports python-control) "
+                 f"{spread(sweep['two_fresh_workers_s'])}, speed-up "
+                 f"{spread(sweep['fresh_workers_speedup'], suffix='x')}")
     return (f"Sweep of `{sweep['law']}` over {sweep['points']} values of Ki: serial "
             f"{spread(sweep['serial_s'])}, 2 workers {spread(sweep['two_workers_s'])}, "
             f"speed-up {spread(sweep['speedup'], suffix='x')} (target "
-            f"{TARGETS['sweep']}).\n")
+            f"{TARGETS['sweep']}){fresh}.\n")
 
 
 def markdown(results):

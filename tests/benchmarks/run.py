@@ -296,20 +296,28 @@ def cli_cases(names, repeats):
 # -- sweeps -------------------------------------------------------------------
 
 def sweep_case(points, repeats):
+    """Serial against 2 workers, each repeat with fresh workers ("cold": their
+    start, which imports python-control, is in the time) and with the workers
+    of the sweep before ("warm": joblib keeps them for the next sweep)."""
     import twolink_ctl as tc
+    from twolink_ctl.sweeps import stop_workers
 
-    if not hasattr(tc, "sweep"):
-        return {"skipped": "twolink_ctl.sweep does not exist yet"}
     grid = {"ki": list(np.linspace(0.0, 1500.0, points))}
-    serial, parallel, speedups = [], [], []
+    figures = {name: [] for name in ("serial", "cold", "warm", "cold_speedup", "speedup")}
     for _ in range(repeats):
-        seconds, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=1))
-        serial.append(seconds)
-        seconds, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=2))
-        parallel.append(seconds)
-        speedups.append(serial[-1] / parallel[-1])
-    return {"points": points, "law": "pid", "serial_s": spread(serial),
-            "two_workers_s": spread(parallel), "speedup": spread(speedups)}
+        serial, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=1))
+        stop_workers()
+        cold, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=2))
+        warm, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=2))
+        for name, value in (("serial", serial), ("cold", cold), ("warm", warm),
+                            ("cold_speedup", serial / cold), ("speedup", serial / warm)):
+            figures[name].append(value)
+    stop_workers()
+    return {"points": points, "law": "pid", "serial_s": spread(figures["serial"]),
+            "two_workers_s": spread(figures["warm"]),
+            "two_fresh_workers_s": spread(figures["cold"]),
+            "speedup": spread(figures["speedup"]),
+            "fresh_workers_speedup": spread(figures["cold_speedup"])}
 
 
 # -- the run ------------------------------------------------------------------
@@ -338,7 +346,7 @@ def run(quick):
     # Drake's accuracy, and what it costs here (its goal: 2x Drake's time).
     results["accurate"] = choose_default(table, DRAKE["error_rad"])
     results["cli"] = cli_cases(QUICK_CLI if quick else tuple(CLI_CASES), 1 if quick else 3)
-    results["sweep"] = {"skipped": "--quick"} if quick else sweep_case(64, 2)
+    results["sweep"] = {"skipped": "--quick"} if quick else sweep_case(64, 3)
     results["load_after"] = load()
     results["seconds"] = time.perf_counter() - started
     cores = results["machine"]["cores"] or 1
