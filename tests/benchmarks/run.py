@@ -110,6 +110,16 @@ def machine():
     }
 
 
+def busy(results):
+    """Whether other work was running: the load before the run above half the cores.
+
+    The load after is reported, not judged: the run's last part, the sweep
+    on two workers, raises it by itself.
+    """
+    cores = results["machine"]["cores"] or 1
+    return results["load_before"] is not None and results["load_before"] > 0.5 * cores
+
+
 def load():
     """The 1-minute load average, or None where the OS does not say."""
     try:
@@ -345,13 +355,11 @@ def run(quick):
     results["default"] = choose_default(table)
     # Drake's accuracy, and what it costs here (its goal: 2x Drake's time).
     results["accurate"] = choose_default(table, DRAKE["error_rad"])
-    results["cli"] = cli_cases(QUICK_CLI if quick else tuple(CLI_CASES), 1 if quick else 3)
+    results["cli"] = cli_cases(QUICK_CLI if quick else tuple(CLI_CASES), 1 if quick else 5)
     results["sweep"] = {"skipped": "--quick"} if quick else sweep_case(64, 3)
     results["load_after"] = load()
     results["seconds"] = time.perf_counter() - started
-    cores = results["machine"]["cores"] or 1
-    results["busy"] = any(value is not None and value > 0.5 * cores
-                          for value in (load_before, results["load_after"]))
+    results["busy"] = busy(results)
     return results
 
 
