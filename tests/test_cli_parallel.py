@@ -51,8 +51,10 @@ def record(folder):
     return {key: value for key, value in data.items() if key not in ("command", "results")}
 
 
-@pytest.mark.parametrize("laws", [["pid"], ["ct", "pid"]], ids=["one-law", "two-laws"])
-def test_simulate_in_workers_writes_what_one_after_another_writes(tmp_path, laws):
+def test_simulate_in_workers_writes_what_one_after_another_writes(tmp_path):
+    # Two laws on two workers: each law's figures are split in two groups
+    # too, as for a single law, so this covers both ways of sharing out.
+    laws = ["ct", "pid"]
     law_args = [arg for law in laws for arg in ("--law", law)]
     serial, parallel = tmp_path / "serial", tmp_path / "parallel"
     done = {}
