@@ -91,8 +91,7 @@ def _here(function, tasks, jobs, draws, progress):
 
 def _in_workers(function, tasks, jobs, draws, progress):
     slots = _context().Array("d", len(tasks), lock=False)
-    pool = _start_pool(min(jobs, len(tasks)), slots, draws)
-    try:
+    with _joined(_start_pool(min(jobs, len(tasks)), slots, draws)) as pool:
         _unblock_stop_signals()   # a signal held back during the start is raised here
         pending = [pool.apply_async(_call, (function, index, task))
                    for index, task in enumerate(tasks)]
@@ -101,10 +100,15 @@ def _in_workers(function, tasks, jobs, draws, progress):
                 job.wait(0.1)
                 if progress is not None:
                     progress(list(slots))
-            outcome = job.get()
-            if isinstance(outcome, str) and outcome == _INTERRUPTED:
-                raise KeyboardInterrupt
-            yield outcome
+            yield _checked(job.get())
+
+
+@contextlib.contextmanager
+def _joined(pool):
+    """`pool` for the block: closed and joined after it; stopped at once if
+    the block ends by an exception (a stop signal, a closed generator)."""
+    try:
+        yield pool
         pool.close()
         pool.join()
     except BaseException:
@@ -193,8 +197,7 @@ _POLL = 0.02
 
 def _staged_in_workers(function, tasks, follow_up, jobs, draws, progress, share):
     slots = _context().Array("d", len(tasks), lock=False)
-    pool = _start_pool(jobs, slots, draws)
-    try:
+    with _joined(_start_pool(jobs, slots, draws)) as pool:
         _unblock_stop_signals()   # a signal held back during the start is raised here
         firsts = [pool.apply_async(_call, (function, index, task))
                   for index, task in enumerate(tasks)]
@@ -234,13 +237,6 @@ def _staged_in_workers(function, tasks, follow_up, jobs, draws, progress, share)
                 if progress is not None:
                     progress(fractions())
             yield outcomes[index], [_checked(job.get()) for job in later[index]]
-        pool.close()
-        pool.join()
-    except BaseException:
-        with signals_deferred():
-            pool.terminate()
-            pool.join()
-        raise
 
 
 def _checked(outcome):
