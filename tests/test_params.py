@@ -85,3 +85,22 @@ def test_runs_one_after_another_give_what_a_diagram_of_their_own_gives():
     worker.start()
     worker.join()
     assert not failures
+
+
+class _Torque:
+    """A law's torque as a callable object that compares by value (so not hashable)."""
+
+    def __init__(self, scale):
+        self.scale = scale
+
+    def __eq__(self, other):
+        return isinstance(other, _Torque) and other.scale == self.scale
+
+    def __call__(self, signals, model, gains):
+        return self.scale * tc.LAWS["pd"].torque(signals, model, gains)
+
+
+def test_a_law_with_an_unhashable_torque_still_runs():
+    law = tc.Law("scaled-pd", _Torque(1.0), reads=("q", "e", "de"))
+    result = tc.simulate(law, tf=1.0, samples=11)
+    np.testing.assert_array_equal(result.q, tc.simulate("pd", tf=1.0, samples=11).q)

@@ -262,7 +262,8 @@ def controller_system(law, model=None, gains=None, name="controller", output="ta
     reads = law.reads
     slices = [slice(JOINTS * i, JOINTS * (i + 1)) for i in range(len(reads))]
 
-    entrywise = law.torque in _ENTRYWISE_TORQUES
+    # By identity: a law's torque may be any callable, also an unhashable one.
+    entrywise = any(law.torque is torque for torque in _ENTRYWISE_TORQUES)
 
     def torque(t, x, u, params):
         model = once_per_run(params, _model_from)

@@ -281,6 +281,10 @@ def _compiled_loop(law, scenario):
     a compiled system holds the parameters of the run it serves.
     """
     key = (law, scenario.tau_max is not None, scenario.anti_windup, scenario.model is not None)
+    try:
+        hash(key)
+    except TypeError:   # a law whose torque is an unhashable callable: not kept
+        return compile_system(closed_loop(law, scenario))
     kept = getattr(_LOOPS, "kept", None)
     if kept is None:
         kept = _LOOPS.kept = {}
