@@ -191,3 +191,24 @@ def test_built_in_laws_give_floats_for_floats_and_arrays_for_arrays(rng):
         on_arrays = law.torque({k: np.array(v) for k, v in pairs.items()}, model, gains)
         assert isinstance(on_floats, tuple) and isinstance(on_arrays, np.ndarray)
         assert on_floats == tuple(on_arrays.tolist())
+
+
+@dataclass(frozen=True)
+class _DoubledSinusoid(tc.Sinusoid):
+    """Changes desired (twice the reference), not desired_entries."""
+
+    kind = "doubled-sinusoid-test"
+
+    def desired(self, t):
+        return tuple(2.0 * signal for signal in super().desired(t))
+
+
+def test_a_subclass_that_changes_desired_is_simulated_with_its_own_reference():
+    trajectory = _DoubledSinusoid()
+    entries = tc.trajectories.reference_entries(trajectory)
+    assert list(entries(0.3)) == np.concatenate(trajectory.desired(0.3)).tolist()
+    # The controller tracks the reference of the right-hand side, the error
+    # is taken against the outputs': with the parent's reference in the
+    # one, the error would be of the reference's size (0.1 rad).
+    run = tc.simulate("ct", tc.Scenario(trajectory=trajectory), tf=2.0, samples=21)
+    assert np.abs(run.e[:, -1]).max() < 1e-6

@@ -42,7 +42,7 @@ from .dynamics import ArmParams, forward_dynamics_entries
 from .errors import ParameterError
 from .laws import LAWS, Gains, commanded_torque, get_law
 from .signals import JOINTS, indexed
-from .trajectories import Sinusoid
+from .trajectories import Sinusoid, reference_entries
 
 __all__ = ["arm_system", "trajectory_system", "controller_system",
            "integrator_system", "saturation_system", "ARM_PARAMETERS", "MODEL_PREFIX", "arm_params",
@@ -206,13 +206,13 @@ def _reference(t, x, u, params):
 
 
 def _reference_entries(t, x, u, params):
-    """The six reference values at one time, as floats (a trajectory's
-    optional ``desired_entries``, else its ``desired``)."""
-    trajectory = params["trajectory"]
-    entries = getattr(trajectory, "desired_entries", None)
-    if entries is not None:
-        return entries(t)
-    return np.concatenate(trajectory.desired(t)).tolist()
+    """The six reference values at one time, as floats
+    (:func:`~twolink_ctl.trajectories.reference_entries`)."""
+    return once_per_run(params, _reference_of)(t)
+
+
+def _reference_of(params):
+    return reference_entries(params["trajectory"])
 
 
 def controller_system(law, model=None, gains=None, name="controller", output="tau"):

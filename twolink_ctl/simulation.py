@@ -20,6 +20,7 @@ from .errors import ParameterError, SimulationError
 from .files import atomic_writer
 from .laws import Law, get_law
 from .scenario import STATE_LIMIT, Scenario
+from .trajectories import reference_entries
 
 __all__ = ["simulate", "SimulationResult", "DIVERGENCE_LIMIT", "divergence_bounds"]
 
@@ -373,11 +374,8 @@ class _Watch:
     def __init__(self, system, scenario, timepts, counted, progress):
         self.rows = [system.state_labels.index(f"arm_q[{joint}]") for joint in range(2)]
         self.state_limit, self.error_limit = divergence_bounds(scenario, timepts)
-        trajectory = scenario.trajectory
-        # Six floats where the trajectory gives them (the reference angles
-        # are the first two), else its arrays.
-        self.reference = getattr(trajectory, "desired_entries", None) or \
-            (lambda t: trajectory.desired(t)[0].tolist())
+        # The reference's six floats; its angles are the first two.
+        self.reference = reference_entries(scenario.trajectory)
         self.counted, self.budget = counted, scenario.max_steps
         self.progress, self.tf = progress, scenario.tf
         self.next_report = time.monotonic() + PROGRESS_INTERVAL

@@ -49,6 +49,7 @@ from .errors import ParameterError
 from .validation import bounded_number, finite_vector, positive_number, suggest
 
 __all__ = ["Sinusoid", "SinusoidTrajectory", "Quintic", "Circle", "TRAJECTORIES",
+           "reference_entries",
            "register_trajectory", "trajectory_from_dict", "file_keys",
            "is_trajectory"]
 
@@ -358,6 +359,23 @@ class Circle:
 
 
 TRAJECTORIES = {cls.kind: cls for cls in (Sinusoid, Quintic, Circle)}
+
+
+def reference_entries(trajectory):
+    """``t -> (q_d1, q_d2, dq_d1, dq_d2, ddq_d1, ddq_d2)`` of `trajectory`, as floats.
+
+    Its ``desired_entries`` where it has one of its own, else its
+    ``desired`` turned into floats.  A subclass that changes ``desired``
+    and not ``desired_entries`` gets its ``desired``: an inherited
+    ``desired_entries`` would compute the parent's reference.
+    """
+    def owner(name):
+        return next((k for k in type(trajectory).__mro__ if name in vars(k)), None)
+
+    entries, desired = owner("desired_entries"), owner("desired")
+    if entries is not None and (desired is None or issubclass(entries, desired)):
+        return trajectory.desired_entries
+    return lambda t: np.concatenate(trajectory.desired(t)).tolist()
 
 
 def is_trajectory(value):
