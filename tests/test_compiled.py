@@ -351,7 +351,9 @@ def test_random_diagrams_evaluate_and_simulate_as_python_control_does(variant):
                                        system.output(t, x, u, params), rtol=1e-13,
                                        atol=1e-13)
     timepts = np.linspace(0.0, 0.5, 26)
-    inputs = rng.normal(size=(system.ninputs, len(timepts)))
+    # Smooth inputs: random ones would kink at every sample and cost the
+    # solver (and python-control's own evaluation, the slow side) dearly.
+    inputs = rng.normal(size=(system.ninputs, 1)) * np.cos(3.0 * timepts)
     reference = ct.input_output_response(system, timepts, inputs, 0.0, **SOLVER)
     response = compile_system(system).input_output_response(timepts, inputs, 0.0, **SOLVER)
     np.testing.assert_allclose(response.outputs, reference.outputs, rtol=1e-9, atol=1e-9)
