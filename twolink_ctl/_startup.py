@@ -14,6 +14,7 @@ non-interactive shell), which a command respects from its first moment.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -35,8 +36,13 @@ def _command_name():
 
 def _interrupted(name):
     def handler(signum, frame):
-        print(f"{name}: interrupted", file=sys.stderr)
-        raise SystemExit(130)
+        # An exception raised here can be lost: where the interrupt lands
+        # while Python runs a finalizer or a weakref callback (the imports
+        # collect garbage), it is swallowed and the command goes on.  Nothing
+        # is written yet and nothing is to be cleaned up: end at once.
+        with contextlib.suppress(OSError, ValueError):
+            print(f"{name}: interrupted", file=sys.stderr, flush=True)
+        os._exit(130)
     return handler
 
 
