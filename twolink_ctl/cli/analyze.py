@@ -271,7 +271,7 @@ def run_command(args, parser, argv):
         started = time.perf_counter()
         console.progress.restart()
         with results_in_stages(analyse_law, tasks, follow_up, jobs, draws=not args.no_plots,
-                               progress=_progress(console, laws),
+                               progress=common.laws_progress(console, laws),
                                first_share=1.0 if args.no_plots else _ANALYSIS_SHARE) \
                 as outcomes:
             for law, ((result, error, law_notes), writers) in zip(laws, outcomes):
@@ -281,18 +281,8 @@ def run_command(args, parser, argv):
         status = out.finish()
         for problem in out.writer.problems[problems:]:
             console.error(problem)
-    files = len(out.writer.written)
-    console.say(f"wrote {files} file{'s' if files != 1 else ''} to {out.path}{os.sep} in "
-                f"{time.perf_counter() - started:.1f} s")
+    console.wrote(len(out.writer.written), out.path, time.perf_counter() - started)
     return common.exit_status(status)
-
-
-def _progress(console, laws):
-    def show(fractions):
-        done = sum(f >= 1.0 for f in fractions)
-        label = f"law {laws[0].name}" if len(laws) == 1 else f"{done} of {len(laws)} laws done"
-        console.progress.update(sum(fractions) / len(fractions), label)
-    return show
 
 
 def _report_law(console, out, law, result, error, notes, writers, verdicts):

@@ -40,7 +40,7 @@ from ..laws import LAWS, get_law
 from ..scenario import (ANTI_WINDUP, BACKCALC_GAIN, DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, MATLAB_ODE23, MAX_STEPS,
                         SOLVER_METHODS, Scenario)
 from ..trajectories import TRAJECTORIES, trajectory_class
-from .console import Column, Console, ProgressBar, Table, format_number
+from .console import Column, Console, ProgressBar, Table, format_number, laws_progress
 from .output import RECORD_NAME, RUN_STATUSES, FileWriter, OutputRun, versions
 from .stop import (EXIT_FAILED, EXIT_HANGUP, EXIT_INTERRUPTED, EXIT_OK,
                    EXIT_TERMINATED, EXIT_USAGE, Interrupted, UsageError,
@@ -52,7 +52,7 @@ __all__ = [
     "EXIT_HANGUP", "UsageError", "Interrupted", "run", "run_quietly", "signals_deferred",
     "exit_status", "describe_exception", "OutputRun", "FileWriter", "RECORD_NAME", "RUN_STATUSES", "versions",
     # where it talks (console.py)
-    "Console", "Table", "Column", "ProgressBar", "format_number",
+    "Console", "Table", "Column", "ProgressBar", "format_number", "laws_progress",
     # argument types and names
     "number_argument", "whole_argument", "positive_whole_argument",
     "bounded_whole_argument", "program_name", "command_line",

@@ -19,7 +19,8 @@ from typing import Callable
 # the docs alike.
 from ..report.text import format_number
 
-__all__ = ["Console", "Column", "Table", "ProgressBar", "format_number"]
+__all__ = ["Console", "Column", "Table", "ProgressBar", "format_number", "laws_progress",
+           "silence_stdout"]
 
 
 @dataclass(frozen=True)
@@ -188,9 +189,14 @@ class Console:
         try:
             print(text, flush=True)
         except BrokenPipeError:
-            _silence_stdout()
+            silence_stdout()
         except (OSError, ValueError):
             pass
+
+    def wrote(self, count, folder, seconds):
+        """The closing line of a command: ``wrote N files to FOLDER/ in S s``."""
+        self.say(f"wrote {count} file{'s' if count != 1 else ''} to {folder}{os.sep} in "
+                 f"{seconds:.1f} s")
 
     def warn(self, text):
         """``prog: warning: text`` on stderr."""
@@ -207,9 +213,27 @@ class Console:
             print(line, file=sys.stderr, flush=True)
 
 
-def _silence_stdout():
+def silence_stdout():
     """Point stdout at /dev/null: the reader went away, the run goes on."""
     with contextlib.suppress(OSError, ValueError, AttributeError):
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         os.close(devnull)
+
+
+def laws_progress(console, laws):
+    """``show(fractions)`` for the progress bar of a command that runs `laws`.
+
+    `fractions` are each law's share done (0 to 1): one law is named; of
+    several, how many are done and which are running.
+    """
+    def show(fractions):
+        done = sum(f >= 1.0 for f in fractions)
+        if len(laws) == 1:
+            label = f"law {laws[0].name}"
+        else:
+            running = [law.name for law, f in zip(laws, fractions) if 0 < f < 1]
+            label = f"{done} of {len(laws)} laws done" + \
+                (f"; running {', '.join(running)}" if running else "")
+        console.progress.update(sum(fractions) / len(fractions), label)
+    return show

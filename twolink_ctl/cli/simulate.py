@@ -411,19 +411,6 @@ def _describe(scenario, args, laws):
             f"{os.path.join(str(args.out), '')}")
 
 
-def _progress(console, laws):
-    def show(fractions):
-        done = sum(f >= 1.0 for f in fractions)
-        if len(laws) == 1:
-            label = f"law {laws[0].name}"
-        else:
-            running = [law.name for law, f in zip(laws, fractions) if 0 < f < 1]
-            label = f"{done} of {len(laws)} laws done" + \
-                (f"; running {', '.join(running)}" if running else "")
-        console.progress.update(sum(fractions) / len(fractions), label)
-    return show
-
-
 def _check_options(args):
     common.check_output_arguments(args)
     if args.show and args.no_plots:
@@ -535,7 +522,7 @@ def run_command(args, parser, argv):
         console.say(table.header())
         console.progress.restart()
         with results_in_stages(simulate_law, tasks, follow_up, jobs, draws=draws,
-                               progress=_progress(console, laws),
+                               progress=common.laws_progress(console, laws),
                                first_share=_SIMULATION_SHARE if draws else 1.0) as outcomes:
             for law, (outcome, writers) in zip(laws, outcomes):
                 for writer in writers:
@@ -550,9 +537,7 @@ def run_command(args, parser, argv):
         status = out.finish()
         for problem in out.writer.problems[before:]:
             console.error(problem)
-    files = len(out.writer.written)
-    console.say(f"wrote {files} file{'s' if files != 1 else ''} to {out.path}{os.sep} in "
-                f"{time.perf_counter() - started:.1f} s")
+    console.wrote(len(out.writer.written), out.path, time.perf_counter() - started)
     if args.show and not args.no_plots:
         if headless:
             console.warn("--show: no interactive display here; the figures are "

@@ -36,6 +36,7 @@ import warnings
 
 from .._startup import restore_interrupts
 from ..errors import ParameterError, SimulationError
+from .console import silence_stdout
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED",
            "EXIT_TERMINATED", "EXIT_HANGUP", "STOP_SIGNALS", "UsageError",
@@ -184,13 +185,6 @@ def _say(line):
         print(line, file=sys.stderr, flush=True)
 
 
-def _quiet_stdout():
-    """Point stdout at /dev/null, so that flushing it at exit is silent."""
-    with contextlib.suppress(OSError, ValueError, AttributeError):
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-
-
 def run(parser, body, argv=None):
     """Parse `argv` with `parser`, call ``body(args)``, and map every ending to a status.
 
@@ -231,7 +225,7 @@ def run(parser, body, argv=None):
             _say(f"{parser.prog}: interrupted")
             return EXIT_INTERRUPTED
         except BrokenPipeError:
-            _quiet_stdout()
+            silence_stdout()
             return EXIT_OK
 
 

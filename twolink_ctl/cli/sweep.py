@@ -436,9 +436,7 @@ def run_command(args, parser, argv):
             with common.signals_deferred(), \
                     contextlib.suppress(OSError, TimeoutError, RuntimeError):
                 client.close(timeout=args.dask_timeout)
-    written = len(out.writer.written)
-    console.say(f"wrote {written} file{'s' if written != 1 else ''} to {out.path}{os.sep} "
-                f"in {time.perf_counter() - started:.1f} s")
+    console.wrote(len(out.writer.written), out.path, time.perf_counter() - started)
     return common.exit_status(status)
 
 

@@ -22,7 +22,6 @@ import contextlib
 import multiprocessing
 import os
 import signal
-import time
 
 from .. import files
 from .stop import STOP_SIGNALS, signals_deferred
