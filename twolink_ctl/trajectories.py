@@ -127,22 +127,22 @@ class Sinusoid:
 
     def desired(self, t):
         """Return ``(q_d, dq_d, ddq_d)`` [rad, rad/s, rad/s^2] at time(s) `t` [s]."""
-        w = self.frequency
-        a1, a2 = self.amplitude
         # One time (the simulation's hot path): math, a tenth of NumPy's cost.
-        trig = math if isinstance(t, float) else np
-        wt = w * (t if trig is math else np.asarray(t, dtype=float))
-        s, c = trig.sin(wt), trig.cos(wt)
-        q_d = np.array([a1 * s, a2 * c])
-        dq_d = np.array([a1 * w * c, -a2 * w * s])
-        return q_d, dq_d, -w**2 * q_d
+        one = isinstance(t, float)
+        q1, q2, v1, v2, a1, a2 = self._entries(t if one else np.asarray(t, dtype=float),
+                                               math if one else np)
+        return np.array([q1, q2]), np.array([v1, v2]), np.array([a1, a2])
 
     def desired_entries(self, t):
         """``desired(t)`` at one time as six floats ``(q_d, dq_d, ddq_d)``,
         the same bits, without building arrays (the simulation's hot path)."""
+        return self._entries(t, math)
+
+    def _entries(self, t, trig):
+        """The six entries at `t`: floats with ``trig = math``, arrays with numpy."""
         w = self.frequency
         a1, a2 = self.amplitude
-        s, c = math.sin(w * t), math.cos(w * t)
+        s, c = trig.sin(w * t), trig.cos(w * t)
         q1, q2, curvature = a1 * s, a2 * c, -w**2
         return q1, q2, a1 * w * c, -a2 * w * s, curvature * q1, curvature * q2
 
