@@ -231,7 +231,7 @@ class _Run:
     params: object
     rhs_arguments: tuple
     out_arguments: tuple
-    output_steps: list      # (writes, outfcn, states, params) for the samples pass
+    output_params: tuple    # of each output step, for the samples pass
 
 
 class CompiledSystem:
@@ -363,8 +363,7 @@ class CompiledSystem:
                     tuple(arguments(self._rhs_steps, "output")
                           + arguments(self._update_steps, "update")),
                     tuple(arguments(self._output_steps, "output")),
-                    [(step.writes, step.block.system.outfcn, step.block.states,
-                      params_of(step.block)) for step in self._output_steps])
+                    tuple(params_of(step.block) for step in self._output_steps))
 
     def _run_for(self, params):
         # python-control hands a new dict to every run (_update_params copies),
@@ -386,12 +385,11 @@ class CompiledSystem:
         nx, nu = self._nx, self._nu
         z = np.zeros((self._outputs_rows.shape[1], len(t)))
         z[:nx], z[nx:nx + nu] = x, u
-        for (writes, outfcn, states, params), step in zip(run.output_steps,
-                                                          self._output_steps):
+        for step, params in zip(self._output_steps, run.output_params):
             block = step.block
             inputs = step.reads @ z if block.feedthrough is not False else \
                 np.zeros((block.system.ninputs, len(t)))
-            z[writes] = _evaluate_samples(block, outfcn, t, x[states], inputs, params)
+            z[step.writes] = _evaluate_samples(block, t, x[block.states], inputs, params)
         return self._outputs_rows @ z
 
     # The public evaluation.
@@ -490,8 +488,9 @@ class CompiledSystem:
             success=raw.success, message=raw.message)
 
 
-def _evaluate_samples(block, outfcn, t, x, u, params):
+def _evaluate_samples(block, t, x, u, params):
     """A block's outputs at every sample: in one call where it allows it."""
+    outfcn = block.system.outfcn
     p = block.system.noutputs
     if block.vectorized:
         try:
