@@ -441,13 +441,8 @@ class CompiledSystem:
         if self.fallback_reason is not None:
             update, output, states_out = system.updfcn, system.outfcn, False
         else:
-            rhs = self._rhs_function
-
             def update(t, x, u, params):
-                run = self._run
-                if run is None or run.params is not params:
-                    run = self._run_for(params)
-                return rhs(t, x, u, *run.rhs_arguments)
+                return self._rhs(t, x, u, self._run_for(params))
 
             def output(t, x, u, params):
                 return self._out(t, x, u, self._run_for(params))
