@@ -213,6 +213,12 @@ def test_the_site_was_built():
     assert len(site_pages()) >= 10
 
 
+#: The word the original MATLAB solution is never called: only "random ..."
+#: (of a random number generator) may use it.  Spelt in two pieces, so that
+#: this file, which checks for it, does not hold it either.
+_WORD = "se" "ed"
+
+
 @needs_site
 @pytest.mark.parametrize("page", site_pages(), ids=lambda p: p.relative_to(SITE).as_posix())
 def test_built_page_shows_no_markup_leftovers(page):
@@ -225,8 +231,9 @@ def test_built_page_shows_no_markup_leftovers(page):
     assert not _EXTERNAL.search(html), _EXTERNAL.search(html)
     assert 'class="arithmatex">' not in html, "a formula was not typeset"
     assert not re.search(r"\\\(|\\\[|\$\$", text), "raw LaTeX left in the page"
-    words = re.findall(r"\w*\s+seeds?\b|\bseed\w*", re.sub(r"<[^>]+>", " ", text), re.I)
-    assert all(w.strip().lower() == "random seed" for w in words), words
+    words = re.findall(rf"\w*\s+{_WORD}s?\b|\b{_WORD}\w*", re.sub(r"<[^>]+>", " ", text),
+                       re.I)
+    assert all(w.strip().lower() == f"random {_WORD}" for w in words), words
 
 
 @needs_site
