@@ -63,9 +63,10 @@ def declare_block(system, *, feedthrough, vectorized=False, output_entries=None,
     >>> import control as ct
     >>> block = ct.nlsys(lambda t, x, u, params: u, lambda t, x, u, params: 2 * x,
     ...                  states=1, inputs=1, outputs=1, name="doubler")
-    >>> declare_block(block, feedthrough=False,
-    ...               output_entries=lambda t, x, u, params: (2 * x[0],)).evaluation_traits.feedthrough
-    False
+    >>> doubled = lambda t, x, u, params: (2 * x[0],)
+    >>> traits = declare_block(block, feedthrough=False, output_entries=doubled).evaluation_traits
+    >>> traits.feedthrough, traits.output_entries is doubled
+    (False, True)
     """
     setattr(system, TRAITS_ATTRIBUTE, BlockTraits(bool(feedthrough), bool(vectorized),
                                                   output_entries, update_entries))

@@ -5,10 +5,11 @@ a pool of worker processes, and yields the results in the tasks' order.
 :func:`results_in_stages` does the same for work that fans out: each
 task's outcome (a simulation, an analysis) is followed by more tasks on it
 (its figures), which the pool starts as soon as the outcome is in, so that
-every worker draws even when there is a single law.  However the command ends (an exception, Ctrl-C, SIGTERM, SIGHUP), the
-workers are stopped and joined before the ``with`` block is left, so no
-worker writes a file after the command has gone; the temporary files a
-stopped worker leaves are the run's own (:mod:`twolink_ctl.files`), which
+every worker draws even when there is a single law. However the command
+ends (an exception, Ctrl-C, SIGTERM, SIGHUP), the workers are stopped and
+joined before the ``with`` block is left, so no worker writes a file after
+the command has gone; the temporary files a stopped worker leaves are the
+run's own (:mod:`twolink_ctl.files`), which
 :class:`~twolink_ctl.cli.output.OutputRun` removes.
 
 The stop signals are the command's to handle: a worker ignores SIGINT (a

@@ -29,8 +29,8 @@ import control as ct
 import numpy as np
 
 from .layout import figure_legend_below
-from .style import (JOINT_STYLES, log_axis, new_figure, save_figure, scenario_note,
-                    set_suptitle, styled, wrap_list)
+from .style import (JOINT_STYLES, checked_figure_names, log_axis, new_figure, save_figure,
+                    scenario_note, set_suptitle, styled, wrap_list)
 
 __all__ = ["pole_map", "bode_figure", "nyquist_figure", "margins_figure",
            "ki_sweep_figure", "save_analysis_figures", "save_figures", "FIGURE_NAMES",
@@ -417,11 +417,8 @@ def save_analysis_figures(analysis, out_dir, fmt="png", names=None):
     the list of paths written.
     """
     out_dir = Path(out_dir)
-    names = analysis_figure_names(analysis) if names is None else list(names)
-    unknown = [name for name in names if name not in _MAKERS]
-    if unknown:
-        raise ValueError(f"unknown figure {unknown[0]!r}; the figures are "
-                         f"{', '.join(FIGURE_NAMES)}")
+    names = checked_figure_names(analysis_figure_names(analysis) if names is None else names,
+                                 _MAKERS)
     written = []
     for name in names:
         path = out_dir / f"{analysis.law.name}_{name}.{fmt}"

@@ -45,8 +45,8 @@ from pathlib import Path
 import numpy as np
 
 from ..dynamics import mass_matrix, nonlinear_torque
-from .style import (DESIRED_STYLE, JOINT_STYLES, TIME_LABEL, TOOL_STYLE, end_time,
-                    figure_title, legend_outside, log_axis, new_figure, new_figure_3d,
+from .style import (DESIRED_STYLE, JOINT_STYLES, TIME_LABEL, TOOL_STYLE, checked_figure_names,
+                    end_time, figure_title, legend_outside, log_axis, new_figure, new_figure_3d,
                     save_figure, set_suptitle, sparse_ticks, styled)
 
 __all__ = [
@@ -548,11 +548,7 @@ def save_run_figures(result, out_dir, fmt="png", names=None, log_errors=None,
     ...     [p.name for p in save_run_figures(result, folder, names=["angles", "errors"])]
     ['ct_angles.png', 'ct_errors.png']
     """
-    names = list(FIGURES) if names is None else list(names)
-    unknown = [name for name in names if name not in FIGURES]
-    if unknown:
-        raise ValueError(f"unknown figure {unknown[0]!r}; the figures are "
-                         f"{', '.join(FIGURES)}")
+    names = checked_figure_names(FIGURES if names is None else names, FIGURES)
     written = []
     for name in names:
         fig = (FIGURES[name](result, log=log_errors) if name == "errors"

@@ -51,6 +51,7 @@ __all__ = [
     "relevant_changes", "end_time", "new_figure", "new_figure_3d", "pyplot_figures",
     "styled", "save_figure", "set_suptitle", "MarginLayout", "sparse_ticks", "log_axis",
     "power_of_ten_label", "legend_outside", "wrap_list", "TIME_LABEL", "PNG_COMPRESSION",
+    "checked_figure_names",
 ]
 
 #: Resolution of every raster figure [dots per inch]: an 8-inch-wide figure
@@ -493,6 +494,20 @@ def legend_outside(ax, where="right", **kwargs):
 
 
 # -- saving -------------------------------------------------------------------------
+
+def checked_figure_names(names, known):
+    """`names` as a list, each one of `known`, else a ValueError that lists them.
+
+    >>> checked_figure_names(("a",), {"a": 1, "b": 2})
+    ['a']
+    """
+    names = list(names)
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ValueError(f"unknown figure {unknown[0]!r}; the figures are "
+                         f"{', '.join(known)}")
+    return names
+
 
 def save_figure(fig, path, format=None, dpi=DPI, metadata=None):
     """Write `fig` to `path` atomically (temporary name, then rename).
