@@ -126,6 +126,35 @@ def test_csv_has_the_documented_columns_at_full_precision(tmp_path, default_resu
         assert not list(tmp_path.glob("*.part"))
 
 
+def _watched(monkeypatch, law, **overrides):
+    """The run made with the watch event from its first step (the guard gives up at once)."""
+    with monkeypatch.context() as patch:
+        patch.setattr(tc.simulation, "_GUARD_SHARE", 0.0)
+        return tc.simulate(law, **overrides)
+
+
+@pytest.mark.parametrize("law", LAW_NAMES)
+def test_a_guarded_run_is_the_watched_run_to_the_last_bit(law, default_results, monkeypatch):
+    """Without a solver event the steps are the same: same samples, same call count."""
+    fast, watched = default_results[law], _watched(monkeypatch, law)
+    assert fast.status == watched.status == "ok"
+    for name in ("t", "q", "dq", "e", "tau"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(watched, name))
+    assert fast.nfev == watched.nfev
+
+
+@pytest.mark.parametrize("overrides", [
+    {"ki": 2500.0},                         # diverges: the error bound
+    {"ki": 1e8, "tf": 1.0, "samples": 101},  # diverges: the state bound
+    {"max_steps": 500},                     # the budget
+], ids=["error", "state", "budget"])
+def test_a_run_near_a_bound_ends_as_the_watched_run(overrides, monkeypatch):
+    fast, watched = tc.simulate("pid", **overrides), _watched(monkeypatch, "pid", **overrides)
+    assert (fast.status, fast.stop_reason, fast.diverged_at, fast.nfev) == \
+        (watched.status, watched.stop_reason, watched.diverged_at, watched.nfev)
+    np.testing.assert_array_equal(fast.q, watched.q)
+
+
 @pytest.mark.parametrize("ki", [2500.0, 6000.0])
 def test_unstable_integral_gain_is_reported_as_divergence(ki):
     """Ki > Kp Kv = 2000: the arm loses the reference within the default 10 s."""

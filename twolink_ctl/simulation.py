@@ -241,30 +241,49 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
     compiled = _compiled_loop(law, scenario) if system is None else compile_system(system)
     system = compiled.system
     timepts = np.linspace(0.0, scenario.tf, scenario.samples)
-    counted = CallCounter()
-    watch = _Watch(system, scenario, timepts, counted, progress)
+    bounds = _Bounds(system, scenario, timepts)
     x0 = initial_state(system, scenario)
-    kwargs = {"rtol": scenario.rtol, "atol": scenario.atol, "events": [watch]}
 
     start = time.perf_counter()
-    with np.errstate(all="ignore"):
-        try:
-            # The compiled evaluation of the diagram, integrated by
-            # python-control; the outputs come in one pass afterwards.
-            response = compiled.input_output_response(
-                timepts, 0.0, x0, scenario_params(scenario), rhs_counter=counted,
-                solve_ivp_method=scenario.method,
-                ignore_errors=True, solve_ivp_kwargs=kwargs)
-        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as err:
-            raise SimulationError(f"law {law.name}: "
-                                  + _failure(system, scenario, x0, kwargs, err)) from None
+    # First without a solver event, the right-hand side guarded: a run that
+    # never comes near a bound takes exactly the steps it would take with
+    # the watch, so it is done.  One that does is run again with the watch,
+    # whose record says where and why it stopped.
+    guard = _Guard(bounds, progress)
+    response = _integrate(compiled, law, scenario, timepts, x0, guard, events=())
+    watch = None
+    if response is None:
+        guard = CallCounter()
+        watch = _Watch(bounds, guard, progress)
+        response = _integrate(compiled, law, scenario, timepts, x0, guard, events=[watch])
     wall_time = time.perf_counter() - start
     if not response.success:
         raise SimulationError(
             f"law {law.name}: the solver ({scenario.method}) failed at "
             f"t = {response.time[-1]:.6g} s: {response.message}")
     return _result(law, scenario, response, _stop(response, timepts, watch),
-                   counted.calls, wall_time)
+                   guard.calls, wall_time)
+
+
+def _integrate(compiled, law, scenario, timepts, x0, counter, events):
+    """The response of one run, or None where the guard gave up on it."""
+    kwargs = {"rtol": scenario.rtol, "atol": scenario.atol}
+    if events:  # scipy runs its event machinery for an empty list too
+        kwargs["events"] = list(events)
+    with np.errstate(all="ignore"):
+        try:
+            # The compiled evaluation of the diagram, integrated by
+            # python-control; the outputs come in one pass afterwards.
+            return compiled.input_output_response(
+                timepts, 0.0, x0, scenario_params(scenario), rhs_counter=counter,
+                solve_ivp_method=scenario.method,
+                ignore_errors=True, solve_ivp_kwargs=kwargs)
+        except _NearBound:
+            return None
+        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as err:
+            raise SimulationError(
+                f"law {law.name}: "
+                + _failure(compiled.system, scenario, x0, kwargs, err)) from None
 
 
 #: Compiled closed loops kept per thread, by law and the scenario's structure.
@@ -356,6 +375,87 @@ def divergence_bounds(scenario, timepts=None):
     return float(state_limit), float(error_limit)
 
 
+class _Bounds:
+    """What a run must stay within (:func:`divergence_bounds`), on floats."""
+
+    def __init__(self, system, scenario, timepts):
+        self.rows = [system.state_labels.index(f"arm_q[{joint}]") for joint in range(2)]
+        self.state_limit, self.error_limit = divergence_bounds(scenario, timepts)
+        # The reference's six floats; its angles are the first two.
+        self.reference = reference_entries(scenario.trajectory)
+        self.budget, self.tf = scenario.max_steps, scenario.tf
+
+
+class _Progress:
+    """Calls ``progress(t, tf)`` at most every :data:`PROGRESS_INTERVAL` s.
+
+    The time reported never goes back: a solver tries a step before it
+    takes it, and may try a shorter one.
+    """
+
+    def __init__(self, progress, tf):
+        self.progress, self.tf = progress, tf
+        self.next_report = time.monotonic() + PROGRESS_INTERVAL
+        self.reached = 0.0
+
+    def __call__(self, t):
+        if time.monotonic() >= self.next_report:
+            self.reached = min(max(self.reached, float(t)), self.tf)
+            self.progress(self.reached, self.tf)
+            self.next_report = time.monotonic() + PROGRESS_INTERVAL
+
+
+class _NearBound(Exception):
+    """Raised by :class:`_Guard` inside the solver: run this one watched."""
+
+
+#: The guard gives up once a state or an error reaches this share of its
+#: bound.  The solver's accepted states are right-hand-side arguments (the
+#: Runge-Kutta methods) or within a corrector's tolerance of one (the
+#: multistep methods), so a run the guard lets through never brings the
+#: watch near its bound; giving up early costs only a second run.
+_GUARD_SHARE = 0.9
+
+
+class _Guard(CallCounter):
+    """Counts a run's right-hand-side calls, and checks what the watch checks.
+
+    :class:`_Watch` is a solver event, and scipy's event machinery costs
+    about as much per step as the diagram's equations; this check costs a
+    tenth of that per call.  It raises :class:`_NearBound` as soon as a
+    right-hand-side argument is not finite or reaches :data:`_GUARD_SHARE`
+    of a bound, or the budget is used up, so that the run is made again
+    with the watch.  It reports progress as the watch does.
+    """
+
+    def __init__(self, bounds, progress):
+        super().__init__()
+        self.bounds = bounds
+        self.report = None if progress is None else _Progress(progress, bounds.tf)
+
+    def wrap(self, function):
+        bounds, report = self.bounds, self.report
+        r1, r2 = bounds.rows
+        state_limit = _GUARD_SHARE * bounds.state_limit
+        error_limit = _GUARD_SHARE * bounds.error_limit
+        reference, budget = bounds.reference, bounds.budget
+
+        def guarded(t, x, u, params):
+            self.calls += 1
+            values = x.tolist()
+            qd1, qd2 = reference(t)[:2]
+            # A finite sum means finite values (a NaN or inf makes it so).
+            if not (math.isfinite(sum(values)) and self.calls < budget
+                    and max(values) < state_limit and -min(values) < state_limit
+                    and abs(qd1 - values[r1]) < error_limit
+                    and abs(qd2 - values[r2]) < error_limit):
+                raise _NearBound
+            if report is not None:
+                report(t)
+            return function(t, x, u, params)
+        return guarded
+
+
 class _Watch:
     """The run's one terminal solver event: zero when it must stop.
 
@@ -371,20 +471,16 @@ class _Watch:
 
     terminal = True
 
-    def __init__(self, system, scenario, timepts, counted, progress):
-        self.rows = [system.state_labels.index(f"arm_q[{joint}]") for joint in range(2)]
-        self.state_limit, self.error_limit = divergence_bounds(scenario, timepts)
-        # The reference's six floats; its angles are the first two.
-        self.reference = reference_entries(scenario.trajectory)
-        self.counted, self.budget = counted, scenario.max_steps
-        self.progress, self.tf = progress, scenario.tf
-        self.next_report = time.monotonic() + PROGRESS_INTERVAL
+    def __init__(self, bounds, counted, progress):
+        self.rows, self.reference = bounds.rows, bounds.reference
+        self.state_limit, self.error_limit = bounds.state_limit, bounds.error_limit
+        self.counted, self.budget = counted, bounds.budget
+        self.report = None if progress is None else _Progress(progress, bounds.tf)
         self.time = self.cause = self.used_up_at = None
 
     def __call__(self, t, x):
-        if self.progress is not None and time.monotonic() >= self.next_report:
-            self.progress(float(t), self.tf)
-            self.next_report = time.monotonic() + PROGRESS_INTERVAL
+        if self.report is not None:
+            self.report(t)
         self.time = t
         values = x.tolist()
         # A finite sum means finite values; only a blow-up pays for the scan.
@@ -429,7 +525,7 @@ def _stop(response, timepts, watch):
     finite = np.all(np.isfinite(response.outputs), axis=0)
     keep = len(response.time) if finite.all() else int(np.argmin(finite))
     if len(response.time) < len(timepts):
-        if watch.cause is None:  # not stopped by the event: a non-finite value
+        if watch is None or watch.cause is None:  # not stopped by the event: a non-finite value
             return "diverged", response.time[keep - 1] if keep else 0.0, \
                 "a value became infinite or NaN", keep
         status, reason = watch.stop()
