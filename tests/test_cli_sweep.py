@@ -83,6 +83,7 @@ def test_run_json_records_the_sweep(small_sweep):
     sweep = record["sweep"]
     assert sweep["grid"] == {"ki": [0.0, 1000.0], "m2": [1.0, 1.5]}
     assert sweep["points"] == 4 and sweep["statuses"] == {"ok": 4}
+    assert sweep["backend"] == "sequential" and sweep["jobs"] == 1   # --jobs 1
     assert sweep["metric"] == "max_error_last_half"
     assert sorted(record["files"]) == ["run.json", "sweep.csv", "sweep.png"]
     assert tc.Scenario.from_dict(record["scenario"]) == \

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import twolink_ctl as tc
-from twolink_ctl import sweeps
+from twolink_ctl import forked, sweeps
 
 SHORT = tc.Scenario().replace(tf=1.0, samples=51)
 
@@ -246,6 +246,62 @@ def test_to_pandas(pid_sweep, monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)
     with pytest.raises(ImportError, match="needs pandas, which is not installed"):
         pid_sweep.to_pandas()
+
+
+# -- where the points run ------------------------------------------------------------
+
+def test_forked_loky_and_thread_workers_give_the_serial_rows(pid_sweep):
+    import joblib
+
+    grid = {"ki": [0.0, 800.0], "m2": [1.0, 1.6]}
+    expected = "fork" if forked.fork_is_safe() else "loky"
+    runs = {expected: tc.sweep("pid", grid, SHORT, n_jobs=2),
+            "loky": tc.sweep("pid", grid, SHORT, n_jobs=2, backend="loky")}
+    sweeps.stop_workers()
+    with joblib.parallel_config(backend="threading"):   # a caller's choice is kept
+        runs["threading"] = tc.sweep("pid", grid, SHORT, n_jobs=2)
+    assert pid_sweep.backend == "sequential"
+    for backend, result in runs.items():
+        assert result.backend == backend
+        for left, right in zip(result.rows, pid_sweep.rows, strict=True):
+            _assert_rows_equal(_comparable(left), _comparable(right))
+
+
+def test_workers_are_forked_only_where_that_is_safe():
+    import threading
+
+    if not forked.fork_is_safe():
+        pytest.skip("forking is not safe in this process")
+    assert sweeps.backend_for(None, 2) == "fork" and sweeps.backend_for("fork", 1) == "sequential"
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:   # a lock the other thread holds at a fork would stay held in the child
+        assert not forked.fork_is_safe()
+        assert sweeps.backend_for(None, 2) == sweeps.backend_for("fork", 2) == "loky"
+    finally:
+        stop.set()
+        other.join()
+    assert sweeps.backend_for(None, -1) == ("fork" if forked.cpu_count() > 1
+                                            else "sequential")
+
+
+def _torque_that_fails_at_a_high_gain(signals, model, gains):
+    if gains.kp > 150.0:
+        raise LookupError("no torque for this point")
+    return gains.kp * signals["e"] + gains.kv * signals["de"]
+
+
+def test_a_point_that_raises_stops_every_forked_worker():
+    import multiprocessing
+
+    if not forked.fork_is_safe():
+        pytest.skip("forking is not safe in this process")
+    law = tc.Law("fails", _torque_that_fails_at_a_high_gain, reads=("e", "de"))
+    before = set(multiprocessing.active_children())
+    with pytest.raises(LookupError, match="no torque for this point"):
+        tc.sweep(law, {"kp": [100.0, 120.0, 200.0] + [100.0] * 7}, SHORT, n_jobs=2)
+    assert set(multiprocessing.active_children()) == before   # stopped and joined
 
 
 # -- laws of one's own, in process workers ------------------------------------------

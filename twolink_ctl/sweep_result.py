@@ -43,6 +43,10 @@ class SweepResult:
         sweep given as a list of points.
     wall_time : float
         Seconds the whole sweep took.
+    backend : str
+        Where the points ran: ``"fork"``, ``"loky"``, ``"threading"``,
+        ``"dask"``, ``"sequential"`` (in this process, one after another),
+        or the name of another backend a ``joblib.parallel_config`` set.
     columns : tuple of str
         The columns of every row, in order (see the module's table).
 
@@ -63,6 +67,7 @@ class SweepResult:
     rows: list = field(repr=False)
     grid: dict | None = None
     wall_time: float = 0.0
+    backend: str = "sequential"
 
     def __post_init__(self):
         columns = list(self.parameters)

@@ -4,8 +4,9 @@ r"""Parameter sweeps: many closed-loop runs over a grid, in parallel.
 ``{"ki": [...], "m2": [...]}``, and returns a :class:`SweepResult` with one
 row per point: the parameters, the tracking metrics of
 :meth:`~twolink_ctl.SimulationResult.metrics`, how the run ended and what it
-cost.  The points are spread over processes by :mod:`joblib`; each worker
-builds the block diagram once and runs every point it gets on that same
+cost.  The points are spread over processes by :mod:`joblib`, forked from
+this one where that is safe (:mod:`twolink_ctl.forked`: they start with
+python-control already imported); each worker builds the block diagram once and runs every point it gets on that same
 diagram, with the point's numbers handed to python-control as ``params``
 (the blocks read ``kp, kv, ki``, the arm ``m1 ... g`` and the controller's
 model ``model_m1 ... model_g`` from there: :mod:`twolink_ctl.blocks`).
@@ -70,7 +71,7 @@ from .sweep_result import SweepResult
 from .validation import finite_number, suggest
 
 __all__ = ["sweep", "SweepResult", "SWEEPABLE", "MAX_POINTS", "BACKENDS",
-           "grid_points", "sweep_points", "run_point", "stop_workers"]
+           "grid_points", "sweep_points", "run_point", "stop_workers", "backend_for"]
 
 
 def _scalar_arm_fields():
@@ -88,9 +89,11 @@ SWEEPABLE = (tuple(f.name for f in dataclasses.fields(Gains)) + _scalar_arm_fiel
 #: day, and few enough that a typo in a range is refused, not started.
 MAX_POINTS = 100_000
 
-#: Values of `backend`: joblib's own process, thread and in-process
-#: backends, and Dask's (a running ``distributed.Client``).
-BACKENDS = ("loky", "threading", "sequential", "dask")
+#: Values of `backend`: processes forked from this one
+#: (:class:`~twolink_ctl.forked.ForkedBackend`), joblib's own process,
+#: thread and in-process backends, and Dask's (a running
+#: ``distributed.Client``).
+BACKENDS = ("fork", "loky", "threading", "sequential", "dask")
 
 
 #: Relative width of the final bracket of ``ki_limit``: six digits are
@@ -339,19 +342,60 @@ def _send_law_by_value(law):
 
 # -- backends ----------------------------------------------------------------
 
-def _backend(backend):
-    """A context that makes joblib run on `backend` (None: as configured)."""
-    import joblib
+def backend_for(backend=None, n_jobs=-1):
+    """The name of the backend a sweep with these arguments runs its points on.
 
-    if backend is None:
-        return contextlib.nullcontext()
-    if backend not in BACKENDS:
+    None is joblib's default or what a surrounding ``parallel_config``
+    sets; where that is joblib's process backend, loky, and forking is
+    safe (:func:`~twolink_ctl.forked.fork_is_safe`), the workers are forked
+    from this process instead (``"fork"``), so that they start without
+    importing python-control again.  ``"fork"`` where forking is not safe
+    is ``"loky"``; one worker is ``"sequential"`` (joblib runs the points
+    in this process).
+
+    Examples
+    --------
+    >>> backend_for("threading", n_jobs=1), backend_for("dask", n_jobs=1)
+    ('sequential', 'dask')
+    """
+    import joblib
+    from joblib.parallel import get_active_backend
+
+    from .forked import fork_is_safe
+
+    if backend is not None and backend not in BACKENDS:
         raise ParameterError(f"unknown sweep backend {backend!r}{suggest(backend, BACKENDS)}",
                              field="backend", value=backend,
                              allowed=", ".join(BACKENDS) + " or None")
-    if backend == "dask":
+    if backend is None:
+        active = type(get_active_backend()[0]).__name__
+        backend = "fork" if active == "LokyBackend" else _BACKEND_NAMES.get(active, active)
+    if backend == "fork" and not fork_is_safe():
+        backend = "loky"
+    if backend != "dask" and (n_jobs == 1 or n_jobs < 0 and joblib.cpu_count() + 1 + n_jobs <= 1):
+        return "sequential"
+    return backend
+
+
+#: joblib's names of its backends' classes.
+_BACKEND_NAMES = {"LokyBackend": "loky", "ThreadingBackend": "threading",
+                  "SequentialBackend": "sequential", "MultiprocessingBackend": "multiprocessing",
+                  "DaskDistributedBackend": "dask"}
+
+
+def _backend(backend, n_jobs):
+    """``(context, name)``: a context that makes joblib run a sweep's points
+    where :func:`backend_for` says, and that name."""
+    import joblib
+
+    from .forked import ForkedBackend
+
+    name = backend_for(backend, n_jobs)
+    if name == "dask":
         _check_dask_client()
-    return joblib.parallel_config(backend=backend)
+    if backend is None and name != "fork":   # joblib's default, or the caller's
+        return contextlib.nullcontext(), name
+    return joblib.parallel_config(backend=ForkedBackend() if name == "fork" else name), name
 
 
 @contextlib.contextmanager
@@ -434,10 +478,14 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
     n_jobs : int
         Worker processes, joblib's convention: -1 one per CPU (or, on Dask,
         every worker), 1 in this process.
-    backend : {None, "loky", "threading", "sequential", "dask"}
-        None: joblib's default (processes), or what a surrounding
-        ``joblib.parallel_config`` sets.  ``"dask"``: the workers of the
-        running ``distributed.Client``.
+    backend : {None, "fork", "loky", "threading", "sequential", "dask"}
+        None: processes, or what a surrounding ``joblib.parallel_config``
+        sets.  The processes are forked from this one where that is safe
+        (``"fork"``: on Linux, with no other thread running; see
+        :mod:`twolink_ctl.forked`), so that they start at once; else they
+        are joblib's default, loky's, which start as new interpreters.
+        ``"dask"``: the workers of the running ``distributed.Client``.
+        :attr:`SweepResult.backend` says which one ran.
     analyze : bool
         Also linearise each point at rest: ``max_real_part``,
         ``min_damping`` and, with integral action, ``ki_limit``.
@@ -478,9 +526,10 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
              for point in points)
     started = time.perf_counter()
     rows, outputs = [], None
-    with _backend(backend):
+    context, used = _backend(backend, n_jobs)
+    with context:
         try:
-            with _workers_start_deaf(backend in (None, "loky") and n_jobs != 1):
+            with _workers_start_deaf(used == "loky"):
                 outputs = joblib.Parallel(n_jobs=n_jobs, return_as="generator")(tasks)
             for row in outputs:
                 rows.append(row)
@@ -500,7 +549,8 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
                 if outputs is not None:
                     outputs.close()
     grid = _checked_grid(grid) if hasattr(grid, "items") else None
-    return SweepResult(law, scenario, parameters, rows, grid, time.perf_counter() - started)
+    return SweepResult(law, scenario, parameters, rows, grid, time.perf_counter() - started,
+                       used)
 
 
 def _first_line(err):

@@ -135,15 +135,22 @@ def cli_table(cli):
 def sweep_line(sweep):
     if "skipped" in sweep:
         return f"Sweep: skipped ({sweep['skipped']}).\n"
-    fresh = ""
-    if "fresh_workers_speedup" in sweep:
-        fresh = (f"; with workers started for it (their start imports python-control) "
-                 f"{spread(sweep['two_fresh_workers_s'])}, speed-up "
-                 f"{spread(sweep['fresh_workers_speedup'], suffix='x')}")
+    others = ""
+    if "loky_fresh_speedup" in sweep:
+        others = (f"; on joblib's loky workers started for it (their start imports "
+                  f"python-control) {spread(sweep['loky_fresh_workers_s'])}, speed-up "
+                  f"{spread(sweep['loky_fresh_speedup'], suffix='x')}, and on loky workers "
+                  f"kept from the sweep before {spread(sweep['loky_kept_workers_s'])}, "
+                  f"speed-up {spread(sweep['loky_kept_speedup'], suffix='x')}")
+    elif "fresh_workers_speedup" in sweep:
+        others = (f"; with workers started for it (their start imports python-control) "
+                  f"{spread(sweep['two_fresh_workers_s'])}, speed-up "
+                  f"{spread(sweep['fresh_workers_speedup'], suffix='x')}")
+    where = f" ({sweep['backend']})" if "backend" in sweep else ""
     return (f"Sweep of `{sweep['law']}` over {sweep['points']} values of Ki: serial "
-            f"{spread(sweep['serial_s'])}, 2 workers {spread(sweep['two_workers_s'])}, "
+            f"{spread(sweep['serial_s'])}, 2 workers{where} {spread(sweep['two_workers_s'])}, "
             f"speed-up {spread(sweep['speedup'], suffix='x')} (target "
-            f"{TARGETS['sweep']}){fresh}.\n")
+            f"{TARGETS['sweep']}){others}.\n")
 
 
 def markdown(results):

@@ -25,7 +25,8 @@ back, so that a machine's load drifts out of it):
 ``cli``
     The command-line programs against ``python -c "import control"``.
 ``sweep``
-    :func:`twolink_ctl.sweep` on 64 points, serial against 2 workers.
+    :func:`twolink_ctl.sweep` on 64 points, serial against 2 workers (forked
+    for the sweep, the default; and joblib's loky workers, fresh and kept).
 
 ``--quick`` runs a few repeats of a few cases (well under a minute): a
 smoke test of this script, not numbers to quote.
@@ -306,28 +307,35 @@ def cli_cases(names, repeats):
 # -- sweeps -------------------------------------------------------------------
 
 def sweep_case(points, repeats):
-    """Serial against 2 workers, each repeat with fresh workers ("cold": their
-    start, which imports python-control, is in the time) and with the workers
-    of the sweep before ("warm": joblib keeps them for the next sweep)."""
+    """Serial against 2 workers: the default (workers forked for the sweep,
+    where that is safe), and joblib's loky workers, started for the sweep
+    ("fresh": their start imports python-control) and kept from the sweep
+    before ("kept": joblib keeps them for the next sweep)."""
     import twolink_ctl as tc
     from twolink_ctl.sweeps import stop_workers
 
     grid = {"ki": list(np.linspace(0.0, 1500.0, points))}
-    figures = {name: [] for name in ("serial", "cold", "warm", "cold_speedup", "speedup")}
+    names = ("serial", "default", "loky_fresh", "loky_kept")
+    figures = {name: [] for name in names + tuple(f"{n}_speedup" for n in names[1:])}
     for _ in range(repeats):
         serial, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=1))
+        default, result = timed(lambda: tc.sweep("pid", grid, n_jobs=2))
         stop_workers()
-        cold, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=2))
-        warm, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=2))
-        for name, value in (("serial", serial), ("cold", cold), ("warm", warm),
-                            ("cold_speedup", serial / cold), ("speedup", serial / warm)):
+        fresh, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=2, backend="loky"))
+        kept, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=2, backend="loky"))
+        for name, value in zip(names, (serial, default, fresh, kept)):
             figures[name].append(value)
+            if name != "serial":
+                figures[f"{name}_speedup"].append(serial / value)
     stop_workers()
-    return {"points": points, "law": "pid", "serial_s": spread(figures["serial"]),
-            "two_workers_s": spread(figures["warm"]),
-            "two_fresh_workers_s": spread(figures["cold"]),
-            "speedup": spread(figures["speedup"]),
-            "fresh_workers_speedup": spread(figures["cold_speedup"])}
+    return {"points": points, "law": "pid", "backend": result.backend,
+            "serial_s": spread(figures["serial"]),
+            "two_workers_s": spread(figures["default"]),
+            "speedup": spread(figures["default_speedup"]),
+            "loky_fresh_workers_s": spread(figures["loky_fresh"]),
+            "loky_fresh_speedup": spread(figures["loky_fresh_speedup"]),
+            "loky_kept_workers_s": spread(figures["loky_kept"]),
+            "loky_kept_speedup": spread(figures["loky_kept_speedup"])}
 
 
 # -- the run ------------------------------------------------------------------

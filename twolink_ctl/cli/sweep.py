@@ -376,13 +376,13 @@ def _record(args, grid, where):
     `where` is a dict the command fills in as it goes (``result``).
     """
     def details(names, status):
+        result = where.get("result")
         sweep = {"law": args.law, "grid": {name: list(values) for name, values in grid.items()},
                  "points": math.prod(len(values) for values in grid.values()),
                  "metric": args.metric, "analyze": bool(args.analyze),
-                 "backend": "dask" if args.dask else "loky" if where["jobs"] != 1
-                 else "sequential", "dask": args.dask,
-                 "jobs": where["jobs"]}
-        result = where.get("result")
+                 "backend": result.backend if result is not None else sweeps.backend_for(
+                     "dask" if args.dask else None, where["jobs"]),
+                 "dask": args.dask, "jobs": where["jobs"]}
         if result is not None:
             sweep.update(statuses=_statuses(result), wall_time=round(result.wall_time, 3))
         return {"sweep": sweep, "files": names}
@@ -453,7 +453,7 @@ def _sweep(console, law, grid, scenario, args, jobs, client):
                               analyze=args.analyze, progress=progress)
     finally:
         console.progress.clear()
-    if client is None and jobs != 1:
+    if result.backend == "loky":   # joblib keeps loky's workers for the next sweep
         with common.signals_deferred():
             sweeps.stop_workers()
     return result
