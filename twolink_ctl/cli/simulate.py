@@ -322,6 +322,24 @@ def draw_gif(law, result, out):
     return writer
 
 
+def draw_comparison(laws, results, out, options):
+    """Write ``comparison_errors.FMT`` of several runs; returns its FileWriter.
+
+    `laws` are the runs' laws (or how to find them), in order.
+    """
+    from .. import plotting
+
+    results = [_with_law(law, result) for law, result in zip(laws, results, strict=True)]
+    writer = common.FileWriter()
+
+    def make():
+        return plotting.comparison_errors_figure(results, log=options.log_errors or None)
+
+    with _figures_for(options):
+        _save_figure(writer, make, Path(out) / f"comparison_errors.{options.format}", options)
+    return writer
+
+
 def drawing_tasks(law, result, out, options, groups=1):
     """The files still to draw for one law's run: ``[(callable, args), ...]``.
 
@@ -470,7 +488,10 @@ def _workers_for(args, laws, options):
     if options.plots:
         from .. import plotting
 
-        groups = min(len(plotting.FIGURES), max(2, -(-2 * jobs // len(laws))))
+        # At least three parts a law where there are several: the last
+        # part to end is then short, and so is the other worker's wait.
+        groups = min(len(plotting.FIGURES),
+                     max(2 if len(laws) == 1 else 3, -(-2 * jobs // len(laws))))
     return min(jobs, len(laws) * max(1, groups + options.animate)), max(1, groups)
 
 
@@ -511,10 +532,22 @@ def run_command(args, parser, argv):
         tasks = [(common.law_spec(law) if parallel else law, common.scenario_for(law, scenario),
                   out.path, options) for law in laws]
 
+        arrived, comparison = {}, {}
+
         def follow_up(index, outcome):
-            if outcome.result is None:
-                return []
-            return drawing_tasks(tasks[index][0], outcome.result, out.path, options, groups)
+            later = [] if outcome.result is None else \
+                drawing_tasks(tasks[index][0], outcome.result, out.path, options, groups)
+            arrived[index] = outcome.result
+            if parallel and options.plots and len(laws) > 1 and len(arrived) == len(laws):
+                # Every run is in: the comparison is drawn in the pool too,
+                # beside the figures still being drawn, after this law's.
+                drawn = [i for i in range(len(laws)) if arrived[i] is not None]
+                if drawn:
+                    comparison["after"] = index
+                    later.append((draw_comparison, ([tasks[i][0] for i in drawn],
+                                                    [arrived[i] for i in drawn],
+                                                    out.path, options)))
+            return later
 
         started = time.perf_counter()
         console.say(_describe(scenario, args, laws))
@@ -524,7 +557,9 @@ def run_command(args, parser, argv):
         with results_in_stages(simulate_law, tasks, follow_up, jobs, draws=draws,
                                progress=common.laws_progress(console, laws),
                                first_share=_SIMULATION_SHARE if draws else 1.0) as outcomes:
-            for law, (outcome, writers) in zip(laws, outcomes):
+            for index, (law, (outcome, writers)) in enumerate(zip(laws, outcomes)):
+                if comparison.get("after") == index:
+                    comparison["writer"] = writers.pop()
                 for writer in writers:
                     outcome.writer.extend(writer)
                 result = _report(console, out, table, law, outcome)
@@ -532,8 +567,10 @@ def run_command(args, parser, argv):
                     results.append(result)
         console.progress.clear()
         before = len(out.writer.problems)
+        if "writer" in comparison:
+            out.writer.extend(comparison["writer"])
         if len(laws) > 1 and results:
-            _write_comparison(results, out, options)
+            _write_comparison(results, out, options, figure="writer" not in comparison)
         status = out.finish()
         for problem in out.writer.problems[before:]:
             console.error(problem)
@@ -549,17 +586,12 @@ def run_command(args, parser, argv):
     return common.exit_status(status)
 
 
-def _write_comparison(results, out, options):
+def _write_comparison(results, out, options, figure=True):
+    """``comparison.csv`` and, with `figure` (unless drawn in the pool), its figure."""
     out.write(out.path / "comparison.csv", lambda path: write_comparison_csv(results, path))
-    if options.plots:
-        from .. import plotting
-
-        def make():
-            return plotting.comparison_errors_figure(results, log=options.log_errors or None)
-
-        with _figures_for(options):
-            _save_figure(out.writer, make, out.path / f"comparison_errors.{options.format}",
-                         options)
+    if options.plots and figure:
+        out.writer.extend(draw_comparison([result.law for result in results], results,
+                                          out.path, options))
 
 
 def main(argv=None):
