@@ -6,8 +6,9 @@ row per point: the parameters, the tracking metrics of
 :meth:`~twolink_ctl.SimulationResult.metrics`, how the run ended and what it
 cost.  The points are spread over processes by :mod:`joblib`, forked from
 this one where that is safe (:mod:`twolink_ctl.forked`: they start with
-python-control already imported); each worker builds the block diagram once and runs every point it gets on that same
-diagram, with the point's numbers handed to python-control as ``params``
+python-control already imported); each worker builds the block diagram
+once and runs every point it gets on that same diagram, with the point's
+numbers handed to python-control as ``params``
 (the blocks read ``kp, kv, ki``, the arm ``m1 ... g`` and the controller's
 model ``model_m1 ... model_g`` from there: :mod:`twolink_ctl.blocks`).
 
@@ -350,8 +351,9 @@ def backend_for(backend=None, n_jobs=-1):
     safe (:func:`~twolink_ctl.forked.fork_is_safe`), the workers are forked
     from this process instead (``"fork"``), so that they start without
     importing python-control again.  ``"fork"`` where forking is not safe
-    is ``"loky"``; one worker is ``"sequential"`` (joblib runs the points
-    in this process).
+    is ``"loky"``: so is the default after a sweep on loky, whose workers
+    joblib keeps, with threads in this process, until :func:`stop_workers`.
+    One worker is ``"sequential"`` (joblib runs the points in this process).
 
     Examples
     --------

@@ -13,6 +13,7 @@ TARGETS = {
     "simulate": "<= 3x (stretch 1.5x)",
     "simulate --law pid": "<= +1.2 s",
     "simulate (all laws)": "<= +2.5 s",
+    "simulate --law 1 --law 2 --law 3 --law 4": "<= +2.5 s",
     "simulate --law pid --no-plots": "<= +0.4 s",
     "analyze --law pid": "<= +1.5 s",
     "analyze (all laws)": "<= +3 s",

@@ -269,6 +269,9 @@ def choose_default(table, goal=ACCURACY_GOAL):
 CLI_CASES = {
     "simulate --law pid": ["-m", "twolink_ctl.simulate", "--law", "pid"],
     "simulate (all laws)": ["-m", "twolink_ctl.simulate"],
+    # Example 3.4-1's four laws, the original's Ctl_Option 1-4 (pd is not one of them).
+    "simulate --law 1 --law 2 --law 3 --law 4": [
+        "-m", "twolink_ctl.simulate", "--law", "1", "--law", "2", "--law", "3", "--law", "4"],
     "simulate --law pid --no-plots": ["-m", "twolink_ctl.simulate", "--law", "pid",
                                       "--no-plots"],
     "analyze --law pid": ["-m", "twolink_ctl.analyze", "--law", "pid"],
@@ -319,8 +322,10 @@ def sweep_case(points, repeats):
     figures = {name: [] for name in names + tuple(f"{n}_speedup" for n in names[1:])}
     for _ in range(repeats):
         serial, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=1))
-        default, result = timed(lambda: tc.sweep("pid", grid, n_jobs=2))
+        # loky's kept workers (and their threads) end here: otherwise the
+        # default sweep would run on them, forking being unsafe beside threads.
         stop_workers()
+        default, result = timed(lambda: tc.sweep("pid", grid, n_jobs=2))
         fresh, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=2, backend="loky"))
         kept, _ = timed(lambda: tc.sweep("pid", grid, n_jobs=2, backend="loky"))
         for name, value in zip(names, (serial, default, fresh, kept)):
