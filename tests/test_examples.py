@@ -1,25 +1,22 @@
 """Every lesson in examples/ runs, headless, and prints what the theory says.
 
 The scripts are started together, each in a process of its own forked from
-the test's (so that none imports the package again), run as ``__main__`` with
-its own command line, folder and output, and each test reads one script's
-output; one test starts a lesson as a command of its own, as a user does.  Horizons are shortened
+the test's (:mod:`forked_scripts`: none imports the package again), and
+each test reads one script's output; one test starts a lesson as a command
+of its own, as a user does.  Horizons are shortened
 with ``--tf`` where the lesson's numbers do not need the full 10 s.
 """
 
-import contextlib
 import os
 import re
-import runpy
-import signal
 import subprocess
 import sys
-import time
-import traceback
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+import forked_scripts
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -60,42 +57,6 @@ def test_every_lesson_is_checked():
     assert lesson_names() == sorted(OPTIONS)
 
 
-def _run_forked(name, out, log):
-    """Run lesson `name` in a child forked from this process, as ``python
-    examples/NAME.py --out OUT ...`` runs it: as ``__main__``, with its own
-    argv, folder and standard streams (files in `log`).  Returns the pid.
-
-    The child starts with the package already imported, which is what a
-    fresh interpreter would spend most of a short lesson on.
-    """
-    script = EXAMPLES / f"{name}.py"
-    streams = [open(log / f"{name}.{which}", "w") for which in ("out", "err")]
-    pid = os.fork()
-    if pid:
-        for stream in streams:
-            stream.close()
-        return pid
-    code = 1
-    try:
-        for fd, stream in zip((1, 2), streams):
-            os.dup2(stream.fileno(), fd)
-        sys.stdout = open(1, "w", closefd=False)
-        sys.stderr = open(2, "w", closefd=False)
-        os.chdir(out)
-        sys.argv = [str(script), "--out", str(out), *OPTIONS.get(name, [])]
-        sys.path.insert(0, str(EXAMPLES))
-        runpy.run_path(str(script), run_name="__main__")
-        code = 0
-    except SystemExit as stop:
-        code = stop.code if isinstance(stop.code, int) else int(stop.code is not None)
-    except BaseException:  # noqa: BLE001 - the parent reads it from the child's stderr
-        traceback.print_exc()
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-
-
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """Start every lesson at once; ``runs[name]`` waits for one and returns it."""
@@ -103,17 +64,19 @@ def runs(tmp_path_factory):
         pytest.skip("the lessons are started by fork")
     log = tmp_path_factory.mktemp("lesson-output")
     started = {}
-    with matplotlib_headless():
-        for name in lesson_names():
-            out = tmp_path_factory.mktemp(name)
-            started[name] = (_run_forked(name, out, log), out)
+    for name in lesson_names():
+        out = tmp_path_factory.mktemp(name)
+        pid = forked_scripts.start(EXAMPLES / f"{name}.py",
+                                   ["--out", out, *OPTIONS.get(name, [])], out,
+                                   log / f"{name}.out", log / f"{name}.err")
+        started[name] = (pid, out)
     finished = {}
 
     class Runs:
         def __getitem__(self, name):
             if name not in finished:
                 pid, out = started[name]
-                status = _wait(pid, timeout=240)
+                status = forked_scripts.exit_status(pid, timeout=240)
                 stderr = (log / f"{name}.err").read_text()
                 assert status == 0, f"{name} failed:\n{stderr}"
                 assert "Traceback" not in stderr, stderr
@@ -123,34 +86,8 @@ def runs(tmp_path_factory):
     yield Runs()
     for name, (pid, _) in started.items():
         if name not in finished:          # not asked for (-k): stop it
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(pid, signal.SIGKILL)
-            _wait(pid, timeout=60)
-
-
-def _wait(pid, timeout):
-    """The exit status of child `pid`, killed after `timeout` seconds."""
-    deadline = time.monotonic() + timeout
-    while True:
-        done, status = os.waitpid(pid, os.WNOHANG)
-        if done:
-            return os.waitstatus_to_exitcode(status)
-        if time.monotonic() > deadline:
-            os.kill(pid, signal.SIGKILL)
-        time.sleep(0.02)
-
-
-@contextlib.contextmanager
-def matplotlib_headless():
-    """Agg while the lessons are forked, as MPLBACKEND=Agg makes it for a command."""
-    import matplotlib
-
-    backend = matplotlib.get_backend()
-    matplotlib.use("Agg")
-    try:
-        yield
-    finally:
-        matplotlib.use(backend)
+            forked_scripts.stop(pid)
+            forked_scripts.exit_status(pid, timeout=60)
 
 
 def assert_figures(out, names):

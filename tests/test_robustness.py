@@ -23,6 +23,8 @@ import pytest
 
 import twolink_ctl as tc
 
+import forked_scripts
+
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SCRIPT = EXAMPLES / "robustness.py"
 
@@ -58,14 +60,14 @@ def read_csv(path):
 def quick_run(tmp_path_factory):
     """``robustness.py --quick --draws 4 --tf 2 --jobs 1``, as a reader runs it."""
     out = tmp_path_factory.mktemp("robustness")
-    done = subprocess.run([sys.executable, str(SCRIPT), "--quick", "--draws", "4",
-                           "--random-seed", "11", "--tf", str(TF), "--jobs", "1",
-                           "--out", str(out)],
-                          capture_output=True, text=True, timeout=120,
-                          env=dict(os.environ, MPLBACKEND="Agg"))
-    assert done.returncode == 0, done.stderr
-    assert "Traceback" not in done.stderr, done.stderr
-    return done.stdout, out
+    log = tmp_path_factory.mktemp("robustness-output")
+    pid = forked_scripts.start(SCRIPT, ["--quick", "--draws", "4", "--random-seed", "11",
+                                        "--tf", TF, "--jobs", "1", "--out", out],
+                               out, log / "out", log / "err")
+    status, stderr = forked_scripts.exit_status(pid, timeout=120), (log / "err").read_text()
+    assert status == 0, stderr
+    assert "Traceback" not in stderr, stderr
+    return (log / "out").read_text(), out
 
 
 def test_quick_run_writes_its_files(quick_run):
@@ -292,7 +294,10 @@ def test_monte_carlo_on_a_local_dask_cluster_gives_the_serial_rows():
     short = scenario(tf=2.0)
     points, laws = module.monte_carlo_points(4, 2026), ("ct", "pid")
     serial = module.monte_carlo_study(short, points, laws, n_jobs=1)
-    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+    # Worker threads in this process: the lesson's points, sent through
+    # Dask's own scheduler.  tests/test_sweep.py runs a sweep on a cluster
+    # of processes.
+    with distributed.LocalCluster(n_workers=2, processes=False, threads_per_worker=1,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         clustered = module.monte_carlo_study(short, points, laws, backend="dask")
