@@ -17,11 +17,14 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
 import twolink_ctl as tc
 from twolink_ctl.cli.sweep import main, parse_values
+
+from test_stop_signals import alive, children
 
 PROG = "python -m twolink_ctl.sweep"
 SHORT = ["--tf", "1", "--samples", "51"]
@@ -203,6 +206,19 @@ def _environment():
     return env
 
 
+def _workers_of(pid):
+    """The child processes of `pid` but the standard library's resource tracker."""
+    found = []
+    for child in children(pid):
+        try:
+            command = Path(f"/proc/{child}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"resource_tracker" not in command:
+            found.append(child)
+    return found
+
+
 def _stop_under_way(tmp_path, signum, group):
     """Start a sweep in 2 worker processes, send `signum` once they run.
 
@@ -210,7 +226,6 @@ def _stop_under_way(tmp_path, signum, group):
     the command's process alone (``kill``).  Returns the return code,
     stderr and the worker processes seen before the signal.
     """
-    psutil = pytest.importorskip("psutil")
     command = [sys.executable, "-m", "twolink_ctl.sweep", "--law", "pid",
                "--ki", "0:1900:20", "--jobs", "2", "--out", "res"]
     process = subprocess.Popen(command, cwd=tmp_path, env=_environment(),
@@ -222,8 +237,7 @@ def _stop_under_way(tmp_path, signum, group):
         workers = []
         while len(workers) < 2 and time.monotonic() < deadline:
             time.sleep(0.2)
-            workers = [p for p in psutil.Process(process.pid).children(recursive=True)
-                       if "resource_tracker" not in " ".join(p.cmdline())]
+            workers = _workers_of(process.pid)
         time.sleep(1.0)     # the workers are simulating
         if group:
             os.killpg(process.pid, signum)
@@ -242,12 +256,11 @@ def _stop_under_way(tmp_path, signum, group):
 ])
 def test_a_stopped_sweep_stops_its_workers_and_leaves_no_debris(tmp_path, signum, group,
                                                                  status, words):
-    psutil = pytest.importorskip("psutil")
     returncode, stderr, workers = _stop_under_way(tmp_path, signum, group)
     assert returncode == status, stderr
     assert stderr == f"{PROG}: {words}\n"
     assert len(workers) >= 2
-    for worker in workers:    # stopped and joined before the command exited
-        assert not worker.is_running() or worker.status() == psutil.STATUS_ZOMBIE
+    # Stopped and joined before the command exited.
+    assert not [worker for worker in workers if alive(worker)]
     out = tmp_path / "res"
     assert (sorted(p.name for p in out.iterdir()) if out.exists() else []) == []
