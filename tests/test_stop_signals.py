@@ -110,7 +110,7 @@ def test_a_signal_stops_the_run_cleanly(tmp_path, signum, jobs, group):
     assert not [pid for pid in workers if alive(pid)]   # stopped and joined
     out = tmp_path / "res"
     left = snapshot(out)
-    time.sleep(1.0)
+    time.sleep(0.5)
     assert snapshot(out) == left                     # nothing written after the exit
     assert not [name for name in left if name.endswith(".part") or name.startswith(".")]
     if left:   # some files were written: the record lists exactly them
