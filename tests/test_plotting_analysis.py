@@ -55,6 +55,34 @@ def test_bode_states_pids_lower_gain_margin(analysed):
     assert f"at ω = {joint.phase_crossover_rad_s:.4g} rad/s" in subtitle
 
 
+def _segments(ax):
+    """The solid black vertical segments of an axes: ``{x: (y0, y1)}``."""
+    return {round(float(line.get_xdata()[0]), 9): tuple(map(float, line.get_ydata()))
+            for line in ax.get_lines()
+            if line.get_color() == "k" and line.get_linestyle() == "-"
+            and len(line.get_xdata()) == 2 and line.get_xdata()[0] == line.get_xdata()[1]}
+
+
+@pytest.mark.parametrize("law", ["pid", "ct"])
+def test_bode_marks_the_margins_the_analysis_computed(analysed, law):
+    """As control.bode_plot marks them: a segment from the limit to the curve at each
+    crossover, and the curves pass through the segments' ends."""
+    fig = figures.bode_figure(analysed[law])
+    magnitude, phase = fig.axes[:2]
+    joint = analysed[law].margins.joints[0]
+    on_phase, on_magnitude = _segments(phase), _segments(magnitude)
+    pm_at = round(joint.gain_crossover_rad_s, 9)
+    assert on_phase[pm_at] == pytest.approx((-180.0 + joint.phase_margin_deg, -180.0))
+    curve = [ln for ln in phase.get_lines() if ln.get_label() == "joint 1"][0]
+    assert np.interp(joint.gain_crossover_rad_s, *curve.get_data()) == \
+        pytest.approx(-180.0 + joint.phase_margin_deg, abs=0.05)
+    if math.isfinite(joint.gain_margin):      # pid: a lower gain margin, above 0 dB
+        gm_at = round(joint.phase_crossover_rad_s, 9)
+        assert on_magnitude[gm_at] == pytest.approx((0.0, -20 * math.log10(joint.gain_margin)))
+    else:                                     # ct: no gain margin to mark
+        assert on_magnitude == {}
+
+
 def test_bode_axes_say_omega_and_keep_the_joint_colours(analysed):
     fig = figures.bode_figure(analysed["pid"])
     magnitude, phase = fig.axes[:2]

@@ -174,29 +174,63 @@ def margin_text(margins):
     return f"{gain}; {phase}"
 
 
+def _mark_margins(magnitude, phase, joint_margins, phase_lines):
+    """The margins on a Bode plot, drawn as :func:`control.bode_plot` draws them.
+
+    Dotted lines at 0 dB, at the phase limit and at each crossover; a solid
+    segment from the limit to the curve for each margin.  From the margins
+    the analysis computed on the loops themselves, where ``bode_plot``
+    would compute them again from the sampled response (a spline fit, most
+    of the figure's cost).  `phase_lines` are each joint's phase curve, for
+    the sign of the phase limit (+-180 deg), as ``bode_plot`` chooses it.
+    """
+    black = {"color": "k", "zorder": -20}
+    dotted = {"color": "k", "linestyle": ":", "zorder": -30}
+    magnitude.axhline(0.0, color="k", linestyle=":", zorder=-20)
+    for margins, line in zip(joint_margins, phase_lines):
+        gm, pm = margins.gain_margin, margins.phase_margin_deg
+        w_pm, w_gm = margins.gain_crossover_rad_s, margins.phase_crossover_rad_s
+        omega, degrees = line.get_data()
+        at = np.argmin(np.abs(omega - w_pm)) if math.isfinite(w_pm) else 0
+        limit = 180.0 if degrees[at] >= 0.0 else -180.0
+        phase.axhline(limit, color="k", linestyle=":", zorder=-20)
+        if math.isfinite(pm) and math.isfinite(w_pm):
+            for ax in (magnitude, phase):
+                ax.axvline(w_pm, **dotted)
+            phase.plot([w_pm, w_pm], [limit + pm, limit], **black)
+        if math.isfinite(gm) and gm > 0 and math.isfinite(w_gm):
+            for ax in (magnitude, phase):
+                ax.axvline(w_gm, **dotted)
+            magnitude.plot([w_gm, w_gm], [0.0, -20.0 * math.log10(gm)], **black)
+
+
 @styled
 def bode_figure(analysis):
     """Bode plot of each joint's loop at the rest point, margins marked.
 
-    Drawn by :func:`control.bode_plot`, which marks the gain crossover
-    (phase margin) and phase crossover (gain margin) of each loop; the
-    subtitle gives the margins in words (:func:`margin_text`).
+    Drawn by :func:`control.bode_plot`; the gain crossover (phase margin)
+    and phase crossover (gain margin) of each loop are marked as
+    ``bode_plot`` marks them (:func:`_mark_margins`), and the subtitle
+    gives the margins in words (:func:`margin_text`).
     """
     margins = analysis.margins
     loops = margins.joint_loops()
     fig, axes = new_figure(2, 1, size=(8, 6.5), sharex=True)
     with np.errstate(all="ignore"):
         ct.bode_plot(loops, omega_limits=_frequency_limits(loops, margins), dB=True,
-                     display_margins=True, ax=np.array(axes).reshape(2, 1),
+                     grid=False, ax=np.array(axes).reshape(2, 1),
                      label=[f"joint {j + 1}" for j in range(2)], title="")
     magnitude, phase = axes
     log_axis(phase.xaxis)     # shared with the magnitude's: both axes
+    curves = {}
     for ax in (magnitude, phase):
         for line in ax.get_lines():
             if line.get_label() in ("joint 1", "joint 2"):
                 joint = int(line.get_label()[-1]) - 1
                 line.set(color=JOINT_STYLES[joint]["color"], linestyle="-",
                          linewidth=_LOOP_WIDTHS[joint], zorder=3 + joint)
+                curves[ax, joint] = line
+    _mark_margins(magnitude, phase, margins.joints, [curves[phase, j] for j in range(2)])
     texts = [margin_text(m) for m in margins.joints]
     subtitle = (f"joints 1 and 2: {texts[0]}" if texts[0] == texts[1] else
                 "\n".join(f"joint {j + 1}: {t}" for j, t in enumerate(texts)))
