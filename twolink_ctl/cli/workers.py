@@ -1,15 +1,14 @@
 """Worker processes that never outlive their command.
 
-:func:`results_in_order` runs a function over tasks, in this process or in
+:func:`results_in_stages` runs a function over tasks, in this process or in
 a pool of worker processes, and yields the results in the tasks' order.
-:func:`results_in_stages` does the same for work that fans out: each
-task's outcome (a simulation, an analysis) is followed by more tasks on it
-(its figures), which the pool starts as soon as the outcome is in, so that
-every worker draws even when there is a single law. However the command
-ends (an exception, Ctrl-C, SIGTERM, SIGHUP), the workers are stopped and
-joined before the ``with`` block is left, so no worker writes a file after
-the command has gone; the temporary files a stopped worker leaves are the
-run's own (:mod:`twolink_ctl.files`), which
+Each task's outcome (a simulation, an analysis) may be followed by more
+tasks on it (its figures), which the pool starts as soon as the outcome is
+in, so that every worker draws even when there is a single law.  However
+the command ends (an exception, Ctrl-C, SIGTERM, SIGHUP), the workers are
+stopped and joined before the ``with`` block is left, so no worker writes a
+file after the command has gone; the temporary files a stopped worker
+leaves are the run's own (:mod:`twolink_ctl.files`), which
 :class:`~twolink_ctl.cli.output.OutputRun` removes.
 
 The stop signals are the command's to handle: a worker ignores SIGINT (a
@@ -27,7 +26,7 @@ import signal
 from .. import files
 from .stop import STOP_SIGNALS, signals_deferred
 
-__all__ = ["results_in_order", "results_in_stages", "default_jobs"]
+__all__ = ["results_in_stages", "default_jobs"]
 
 _INTERRUPTED = "interrupted"   # what a worker returns for a KeyboardInterrupt
 _slots = None                  # in a worker: the shared progress of every task
@@ -39,68 +38,6 @@ def default_jobs():
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
-
-
-@contextlib.contextmanager
-def results_in_order(function, tasks, jobs=1, *, draws=False, progress=None):
-    """Yield an iterator over ``function(*task, progress=report)``, in order.
-
-    Parameters
-    ----------
-    function : callable
-        A module-level function (it is sent to the workers by name).
-        ``report(t, tf)`` tells how far its task has come (simulated time
-        `t` of `tf` [s]).
-    tasks : list of tuple
-        The positional arguments of each call (picklable).
-    jobs : int
-        With more than one, and several tasks, ``min(jobs, len(tasks))``
-        worker processes; else one task after another in this process.
-    draws : bool
-        The workers draw figures: give them matplotlib's file-only backend.
-    progress : callable, optional
-        ``progress(fractions)``, called in this process now and then with
-        each task's fraction done (0 to 1).
-
-    Examples
-    --------
-    >>> def square(x, progress):
-    ...     return x * x
-    >>> with results_in_order(square, [(2,), (3,)]) as results:
-    ...     list(results)
-    [4, 9]
-    """
-    iterator = (_in_workers if jobs > 1 and len(tasks) > 1 else _here)(
-        function, tasks, jobs, draws, progress)
-    try:
-        yield iterator
-    finally:
-        iterator.close()   # stops and joins the workers, if any are left
-
-
-def _here(function, tasks, jobs, draws, progress):
-    fractions = [0.0] * len(tasks)
-    for index, task in enumerate(tasks):
-        def report(t, tf, index=index):
-            fractions[index] = t / tf if tf else 1.0
-            if progress is not None:
-                progress(fractions)
-        yield function(*task, progress=report)
-        fractions[index] = 1.0
-
-
-def _in_workers(function, tasks, jobs, draws, progress):
-    slots = _context().Array("d", len(tasks), lock=False)
-    with _joined(_start_pool(min(jobs, len(tasks)), slots, draws)) as pool:
-        _unblock_stop_signals()   # a signal held back during the start is raised here
-        pending = [pool.apply_async(_call, (function, index, task))
-                   for index, task in enumerate(tasks)]
-        for job in pending:
-            while not job.ready():
-                job.wait(0.1)
-                if progress is not None:
-                    progress(list(slots))
-            yield _checked(job.get())
 
 
 @contextlib.contextmanager
@@ -126,8 +63,10 @@ def results_in_stages(function, tasks, follow_up, jobs=1, *, draws=False, progre
     Parameters
     ----------
     function : callable
-        The first stage, as in :func:`results_in_order`:
-        ``function(*task, progress=report)`` gives the task's outcome.
+        The first stage, a module-level function (it is sent to the workers
+        by name): ``function(*task, progress=report)`` gives the task's
+        outcome; ``report(t, tf)`` tells how far it has come (simulated
+        time `t` of `tf` [s]).
     tasks : list of tuple
         The positional arguments of each first-stage call (picklable).
     follow_up : callable
