@@ -143,7 +143,7 @@ def write_figures(law, result, out, fmt, names=None):
     """
     from .. import plotting
 
-    result = _with_law(law, result)
+    result = common.with_law(law, result)
     writer = common.FileWriter()
     names = plotting.analysis_figure_names(result) if names is None else list(names)
     started = time.time_ns()
@@ -157,10 +157,6 @@ def write_figures(law, result, out, fmt, names=None):
         writer.problems.append(f"cannot write the figures of law {result.law.name} "
                                f"into {out}: {failure_reason(err)}")
     return writer
-
-
-def _with_law(law, result):
-    return result if result.law is not None else dataclasses.replace(result, law=get_law(law))
 
 
 def _written_since(path, started):
@@ -205,8 +201,8 @@ def analyse_law(law, scenario, times, at, simulation_check, progress=None):
         except Exception as err:  # noqa: BLE001 - numerical failures, a law's own bug
             error = (f"law {law_object.name}: the analysis failed: "
                      f"{common.describe_exception(err)}")
-    if result is not None and isinstance(law, str):
-        result = dataclasses.replace(result, law=None)
+    if result is not None:
+        result = common.without_law(law, result)
     notes = [str(w.message).strip().splitlines()[0] for w in caught
              if str(w.message).strip()]
     return result, error, notes

@@ -58,6 +58,7 @@ __all__ = [
     "bounded_whole_argument", "program_name", "command_line",
     # the option groups and their readers
     "add_law_argument", "laws_from_args", "law_spec", "law_specs", "recorded_laws",
+    "without_law", "with_law",
     "add_scenario_arguments", "scenario_from_args", "check_laws_fit", "scenario_for",
     "torque_limit_argument",
     "add_output_arguments", "check_output_arguments", "FORMATS",
@@ -226,6 +227,22 @@ def law_spec(law):
 def law_specs(laws):
     """:func:`law_spec` of each of `laws`."""
     return [law_spec(law) for law in laws]
+
+
+def without_law(law, result):
+    """`result` (a simulation's or an analysis') ready to leave a worker.
+
+    Where `law` is a :func:`law_spec` (the worker found the law from it),
+    the result travels without its law, for the caller to attach its own
+    (:func:`with_law`): a law loaded from a file in a worker is not the
+    caller's object.
+    """
+    return dataclasses.replace(result, law=None) if isinstance(law, str) else result
+
+
+def with_law(law, result):
+    """`result` with its law, found from `law` where it came without one."""
+    return result if result.law is not None else dataclasses.replace(result, law=get_law(law))
 
 
 def recorded_laws(path):

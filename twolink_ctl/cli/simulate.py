@@ -13,7 +13,6 @@ statuses are those of :mod:`twolink_ctl.cli.stop`.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
 import dataclasses
 import os
@@ -31,11 +30,12 @@ from ..files import atomic_writer
 from ..laws import get_law
 from . import common
 from .common import Column, Table, format_number
+from .drawing import draw_comparison, drawing_tasks
 from .workers import default_jobs, results_in_stages
 
 __all__ = ["build_parser", "main", "COMPARISON_COLUMNS", "comparison_rows",
            "write_comparison_csv", "summary_table", "run_law", "simulate_law",
-           "draw_figures", "draw_gif", "drawing_tasks", "LawOutcome"]
+           "LawOutcome"]
 
 #: Columns of ``comparison.csv``, one row per law (errors [rad], torques
 #: [N m], wall time [s]).
@@ -250,18 +250,11 @@ class LawOutcome:
     solver_notes: list = field(default_factory=list)
 
 
-def _save_figure(writer, make, path, options):
-    """Draw ``make()`` and write it to `path` through `writer` (a failure is noted)."""
-    from .. import plotting
-
-    writer(path, lambda target: plotting.save_figure(make(), target, format=options.format))
-
-
 def simulate_law(law, scenario, out, options, progress=None):
     """Simulate `law` on `scenario` and write its CSV file into `out`.
 
     The first part of the work on one law, in this process or in a
-    worker; :func:`draw_figures` and :func:`draw_gif` do the rest.  `law`
+    worker; :mod:`twolink_ctl.cli.drawing` does the rest.  `law`
     is a :class:`~twolink_ctl.Law` or, in a worker, how to find it
     (:func:`~twolink_ctl.cli.common.law_spec`); the result then comes back
     without it, for the caller to attach its own.  A failed simulation is
@@ -286,79 +279,16 @@ def simulate_law(law, scenario, out, options, progress=None):
                                  "the first sample: nothing to write")
             else:
                 outcome.writer(Path(out) / f"{law_object.name}.csv", result.to_csv)
-                outcome.result = result if not isinstance(law, str) else \
-                    dataclasses.replace(result, law=None)
+                outcome.result = common.without_law(law, result)
     outcome.solver_notes = solver_notes(caught)
     return outcome
-
-
-def _with_law(law, result):
-    """`result` with its law: in a worker it comes without one (see :func:`simulate_law`)."""
-    return result if result.law is not None else dataclasses.replace(result, law=get_law(law))
-
-
-def draw_figures(law, result, out, options, names=None):
-    """Write figures `names` (default: all) of one law's run; returns their FileWriter."""
-    from .. import plotting
-
-    result = _with_law(law, result)
-    writer = common.FileWriter()
-    with _figures_for(options):
-        for suffix in (plotting.FIGURES if names is None else names):
-            figure = plotting.FIGURES[suffix]
-            log = {"log": True} if suffix == "errors" and options.log_errors else {}
-            _save_figure(writer, lambda figure=figure, log=log: figure(result, **log),
-                         Path(out) / f"{result.law.name}_{suffix}.{options.format}", options)
-    return writer
-
-
-def draw_gif(law, result, out):
-    """Write ``LAW_arm.gif`` of one law's run; returns its FileWriter."""
-    from ..plotting import save_arm_gif
-
-    result = _with_law(law, result)
-    writer = common.FileWriter()
-    writer(Path(out) / f"{result.law.name}_arm.gif", lambda path: save_arm_gif(result, path))
-    return writer
-
-
-def draw_comparison(laws, results, out, options):
-    """Write ``comparison_errors.FMT`` of several runs; returns its FileWriter.
-
-    `laws` are the runs' laws (or how to find them), in order.
-    """
-    from .. import plotting
-
-    results = [_with_law(law, result) for law, result in zip(laws, results, strict=True)]
-    writer = common.FileWriter()
-
-    def make():
-        return plotting.comparison_errors_figure(results, log=options.log_errors or None)
-
-    with _figures_for(options):
-        _save_figure(writer, make, Path(out) / f"comparison_errors.{options.format}", options)
-    return writer
-
-
-def drawing_tasks(law, result, out, options, groups=1):
-    """The files still to draw for one law's run: ``[(callable, args), ...]``.
-
-    The GIF first (it takes longest), then the figures in `groups` parts
-    of about equal cost (:func:`~twolink_ctl.plotting.figure_groups`).
-    """
-    tasks = [(draw_gif, (law, result, out))] if options.animate else []
-    if options.plots:
-        from .. import plotting
-
-        parts = plotting.figure_groups(groups) if groups > 1 else [None]
-        tasks += [(draw_figures, (law, result, out, options, part)) for part in parts]
-    return tasks
 
 
 def run_law(law, scenario, out, options, progress=None):
     """Simulate `law` on `scenario` and write all its files into `out`.
 
-    :func:`simulate_law` followed by its :func:`drawing_tasks`, in this
+    :func:`simulate_law` followed by its
+    :func:`~twolink_ctl.cli.drawing.drawing_tasks`, in this
     process; a failed simulation is reported in the outcome, not raised.
     """
     outcome = simulate_law(law, scenario, out, options, progress)
@@ -366,13 +296,6 @@ def run_law(law, scenario, out, options, progress=None):
         for call, args in drawing_tasks(law, outcome.result, out, options):
             outcome.writer.extend(call(*args))
     return outcome
-
-
-def _figures_for(options):
-    """pyplot's figures for ``--show`` (``plt.show()`` opens them), else plain ones."""
-    from .. import plotting
-
-    return plotting.pyplot_figures() if options.keep_open else contextlib.nullcontext()
 
 
 def solver_notes(caught):

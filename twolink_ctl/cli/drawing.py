@@ -1,0 +1,91 @@
+"""The figures ``python -m twolink_ctl.simulate`` draws, as tasks for its workers.
+
+Each function draws one part of a run's files and returns the
+:class:`~twolink_ctl.cli.output.FileWriter` that says what it wrote and
+what it could not; :func:`drawing_tasks` lists the parts of one law's run.
+A worker gets a result without its law and the law's
+:func:`~twolink_ctl.cli.common.law_spec`, and finds the law again
+(:func:`~twolink_ctl.cli.common.with_law`).  ``options`` is the command's
+:class:`~twolink_ctl.cli.simulate.FileOptions`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+from . import common
+
+__all__ = ["draw_figures", "draw_gif", "draw_comparison", "drawing_tasks"]
+
+
+def draw_figures(law, result, out, options, names=None):
+    """Write figures `names` (default: all) of one law's run; returns their FileWriter."""
+    from .. import plotting
+
+    result = common.with_law(law, result)
+    writer = common.FileWriter()
+    with _figures_for(options):
+        for suffix in (plotting.FIGURES if names is None else names):
+            figure = plotting.FIGURES[suffix]
+            log = {"log": True} if suffix == "errors" and options.log_errors else {}
+            _save_figure(writer, lambda figure=figure, log=log: figure(result, **log),
+                         Path(out) / f"{result.law.name}_{suffix}.{options.format}", options)
+    return writer
+
+
+def draw_gif(law, result, out):
+    """Write ``LAW_arm.gif`` of one law's run; returns its FileWriter."""
+    from ..plotting import save_arm_gif
+
+    result = common.with_law(law, result)
+    writer = common.FileWriter()
+    writer(Path(out) / f"{result.law.name}_arm.gif", lambda path: save_arm_gif(result, path))
+    return writer
+
+
+def draw_comparison(laws, results, out, options):
+    """Write ``comparison_errors.FMT`` of several runs; returns its FileWriter.
+
+    `laws` are the runs' laws (or how to find them), in order.
+    """
+    from .. import plotting
+
+    results = [common.with_law(law, result) for law, result in zip(laws, results, strict=True)]
+    writer = common.FileWriter()
+
+    def make():
+        return plotting.comparison_errors_figure(results, log=options.log_errors or None)
+
+    with _figures_for(options):
+        _save_figure(writer, make, Path(out) / f"comparison_errors.{options.format}", options)
+    return writer
+
+
+def drawing_tasks(law, result, out, options, groups=1):
+    """The files still to draw for one law's run: ``[(callable, args), ...]``.
+
+    The GIF first (it takes longest), then the figures in `groups` parts
+    of about equal cost (:func:`~twolink_ctl.plotting.figure_groups`).
+    """
+    tasks = [(draw_gif, (law, result, out))] if options.animate else []
+    if options.plots:
+        from .. import plotting
+
+        parts = plotting.figure_groups(groups) if groups > 1 else [None]
+        tasks += [(draw_figures, (law, result, out, options, part)) for part in parts]
+    return tasks
+
+
+def _save_figure(writer, make, path, options):
+    """Draw ``make()`` and write it to `path` through `writer` (a failure is noted)."""
+    from .. import plotting
+
+    writer(path, lambda target: plotting.save_figure(make(), target, format=options.format))
+
+
+def _figures_for(options):
+    """pyplot's figures for ``--show`` (``plt.show()`` opens them), else plain ones."""
+    from .. import plotting
+
+    return plotting.pyplot_figures() if options.keep_open else contextlib.nullcontext()
