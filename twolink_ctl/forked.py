@@ -23,11 +23,10 @@ ever in the child), so :func:`fork_is_safe` says when it may be used:
 
 Elsewhere :func:`twolink_ctl.sweep` keeps joblib's default.
 
-A worker ignores SIGINT and SIGHUP, as the command-line tools' workers do
-(a Ctrl-C on a terminal reaches the whole process group; stopping the
-workers is the sweep's job) and dies at once of SIGTERM, which is how an
-aborted sweep stops it.  The signals are blocked while the workers are
-forked, so that none arrives in a child before it has set them.
+A worker treats the stop signals as the command-line tools' workers do
+(:mod:`twolink_ctl.worker_signals`): it ignores SIGINT and SIGHUP, since
+stopping the workers is the sweep's job, and dies at once of SIGTERM,
+which is how an aborted sweep stops it.
 """
 
 from __future__ import annotations
@@ -36,7 +35,6 @@ import concurrent.futures
 import contextlib
 import gc
 import multiprocessing
-import signal
 import sys
 import threading
 
@@ -44,12 +42,9 @@ from joblib import cpu_count
 from joblib.parallel import (AutoBatchingMixin, FallbackToBackend, LokyBackend,
                              ParallelBackendBase, SequentialBackend)
 
+from .worker_signals import become_worker, stop_signals_blocked
+
 __all__ = ["ForkedBackend", "fork_is_safe"]
-
-#: What a worker must not take over from the process it was forked from.
-_STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
-                      if hasattr(signal, name))
-
 
 def fork_is_safe():
     """True where worker processes may be forked from this one now."""
@@ -58,21 +53,6 @@ def fork_is_safe():
             and threading.current_thread() is threading.main_thread()
             and threading.active_count() == 1
             and not multiprocessing.current_process().daemon)
-
-
-def _start_worker():
-    for signum in _STOP_SIGNALS:
-        signal.signal(signum, signal.SIG_DFL if signum == signal.SIGTERM else signal.SIG_IGN)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
-
-
-@contextlib.contextmanager
-def _signals_blocked():
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 @contextlib.contextmanager
@@ -135,7 +115,7 @@ class ForkedBackend(AutoBatchingMixin, ParallelBackendBase):
         self.parallel = parallel
         self._executor = concurrent.futures.ProcessPoolExecutor(
             n_jobs, mp_context=multiprocessing.get_context("fork"),
-            initializer=_start_worker)
+            initializer=become_worker)
         self._others = set(multiprocessing.active_children())
         return n_jobs
 
@@ -146,7 +126,7 @@ class ForkedBackend(AutoBatchingMixin, ParallelBackendBase):
             # this process's objects frozen out of the garbage collector's
             # reach, so that a worker's collections do not write to (and so
             # copy) every page it shares with this process.
-            with _signals_blocked(), _frozen_objects():
+            with stop_signals_blocked(), _frozen_objects():
                 future = self._executor.submit(func)
                 self._workers = [process for process in multiprocessing.active_children()
                                  if process not in self._others]

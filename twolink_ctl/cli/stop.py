@@ -36,6 +36,7 @@ import warnings
 
 from .._startup import restore_interrupts
 from ..errors import ParameterError, SimulationError
+from ..worker_signals import STOP_SIGNALS
 from .console import silence_stdout
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED",
@@ -47,9 +48,6 @@ EXIT_INTERRUPTED = 128 + signal.SIGINT                       # 130
 EXIT_TERMINATED = 128 + signal.SIGTERM                       # 143
 EXIT_HANGUP = 128 + getattr(signal, "SIGHUP", 1)             # 129
 
-#: The signals that stop a command (SIGHUP where the platform has it).
-STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
-                     if hasattr(signal, name))
 
 _WORDS = {"SIGINT": "interrupted", "SIGTERM": "terminated (SIGTERM)",
           "SIGHUP": "stopped: the terminal hung up (SIGHUP)"}

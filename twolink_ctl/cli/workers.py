@@ -21,10 +21,10 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-import signal
 
 from .. import files
-from .stop import STOP_SIGNALS, signals_deferred
+from ..worker_signals import become_worker, block_stop_signals, unblock_stop_signals
+from .stop import signals_deferred
 
 __all__ = ["results_in_stages", "default_jobs"]
 
@@ -137,7 +137,7 @@ _POLL = 0.02
 def _staged_in_workers(function, tasks, follow_up, jobs, draws, progress, share):
     slots = _context().Array("d", len(tasks), lock=False)
     with _joined(_start_pool(jobs, slots, draws)) as pool:
-        _unblock_stop_signals()   # a signal held back during the start is raised here
+        unblock_stop_signals()   # a signal held back during the start is raised here
         firsts = [pool.apply_async(_call, (function, index, task))
                   for index, task in enumerate(tasks)]
         outcomes, later = [None] * len(tasks), [None] * len(tasks)
@@ -199,28 +199,18 @@ def _start_pool(processes, slots, draws):
     fork handler would be lost); the caller unblocks them inside its
     clean-up, so that one arriving meanwhile stops the pool it now holds.
     """
-    block = getattr(signal, "pthread_sigmask", None)
-    if block is not None:
-        block(signal.SIG_BLOCK, set(STOP_SIGNALS))
+    block_stop_signals()
     try:
         return _context().Pool(processes, _start_worker,
                                (slots, draws, files.current_run_token()))
     except BaseException:
-        _unblock_stop_signals()
+        unblock_stop_signals()
         raise
-
-
-def _unblock_stop_signals():
-    block = getattr(signal, "pthread_sigmask", None)
-    if block is not None:
-        block(signal.SIG_UNBLOCK, set(STOP_SIGNALS))
 
 
 def _start_worker(slots, draws, token):
     global _slots
-    for signum in STOP_SIGNALS:
-        signal.signal(signum, signal.SIG_DFL if signum == signal.SIGTERM else signal.SIG_IGN)
-    _unblock_stop_signals()
+    become_worker()
     _slots = slots
     files.set_run_token(token)
     if draws:
