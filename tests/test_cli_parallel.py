@@ -20,7 +20,7 @@ import pytest
 
 from twolink_ctl.cli import analyze, simulate
 
-from test_stop_signals import alive, children, snapshot
+from test_stop_signals import alive, assert_left_as_recorded, children
 
 SHORT = ["--tf", "1", "--samples", "51"]
 FAST_ANALYSIS = ["--times", "3", "--no-simulation-check"]
@@ -135,13 +135,5 @@ def test_sigterm_while_the_workers_draw_leaves_no_debris_and_a_true_record(
     assert process.returncode == 143, (stdout, stderr)
     assert stderr == f"python -m {module}: terminated (SIGTERM)\n"
     assert not [pid for pid in workers if alive(pid)]      # stopped and joined
-    out = tmp_path / "res"
-    left = snapshot(out)
-    time.sleep(0.5)
-    assert snapshot(out) == left                           # nothing written after the exit
-    assert not [name for name in left if name.endswith(".part") or name.startswith(".")]
-    if left:
-        data = json.loads((out / "run.json").read_text())
-        assert data["status"] == "interrupted"
-        files = data["files"] if "files" in data else data["analysis"]["files"]
-        assert sorted(files) == sorted(left)
+    assert_left_as_recorded(tmp_path / "res", lambda record: record["files"]
+                            if "files" in record else record["analysis"]["files"])

@@ -108,7 +108,13 @@ def test_a_signal_stops_the_run_cleanly(tmp_path, signum, jobs, group):
     assert returncode == status
     assert stderr == f"{PROG}: {words}\n"          # one line; no BrokenPipeError
     assert not [pid for pid in workers if alive(pid)]   # stopped and joined
-    out = tmp_path / "res"
+    assert_left_as_recorded(tmp_path / "res")
+
+
+def assert_left_as_recorded(out, files=lambda record: record["files"]):
+    """What a stopped command left in `out`: nothing written after its exit, no
+    temporary file, and a record of an interrupted run that lists exactly the
+    files there (`files` finds the list in the record)."""
     left = snapshot(out)
     time.sleep(0.5)
     assert snapshot(out) == left                     # nothing written after the exit
@@ -116,7 +122,7 @@ def test_a_signal_stops_the_run_cleanly(tmp_path, signum, jobs, group):
     if left:   # some files were written: the record lists exactly them
         record = json.loads((out / "run.json").read_text())
         assert record["status"] == "interrupted"
-        assert sorted(record["files"]) == sorted(left)
+        assert sorted(files(record)) == sorted(left)
 
 
 def test_an_inherited_ignored_sigint_stays_ignored(tmp_path):
