@@ -13,7 +13,6 @@ error.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
@@ -290,8 +289,7 @@ def _report_law(console, out, law, result, error, notes, writers, verdicts):
         console.error(error)
         out.outcome(law.name, "failed", error)
         return
-    if result.law is not law:
-        result = dataclasses.replace(result, law=law)
+    result = common.with_law(law, result)
     problems = len(out.writer.problems)
     figures = []
     for writer in writers:

@@ -241,8 +241,12 @@ def without_law(law, result):
 
 
 def with_law(law, result):
-    """`result` with its law, found from `law` where it came without one."""
-    return result if result.law is not None else dataclasses.replace(result, law=get_law(law))
+    """`result` with its law: `law` itself, or, where `law` is a
+    :func:`law_spec` and the result came without one, the law found from it."""
+    if isinstance(law, str):
+        return result if result.law is not None else \
+            dataclasses.replace(result, law=get_law(law))
+    return result if result.law is law else dataclasses.replace(result, law=law)
 
 
 def recorded_laws(path):

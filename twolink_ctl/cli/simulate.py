@@ -369,8 +369,7 @@ def _report(console, out, table, law, outcome):
         out.outcome(law.name, "failed", outcome.error)
         return None
     result = outcome.result
-    if result.law is not law:
-        result = dataclasses.replace(result, law=law)
+    result = common.with_law(law, result)
     console.say(_row(table, result))
     limit = torque_limit_line(result)
     if limit:
