@@ -46,6 +46,7 @@ from .worker_signals import become_worker, stop_signals_blocked
 
 __all__ = ["ForkedBackend", "fork_is_safe"]
 
+
 def fork_is_safe():
     """True where worker processes may be forked from this one now."""
     return (sys.platform.startswith("linux")

@@ -351,10 +351,12 @@ def backend_for(backend=None, n_jobs=-1):
     named by the ``parallel_config``), and forking is safe
     (:func:`~twolink_ctl.forked.fork_is_safe`), the workers are forked
     from this process instead (``"fork"``), so that they start without
-    importing python-control again: ``backend="loky"`` insists on loky.  ``"fork"`` where forking is not safe
-    is ``"loky"``: so is the default after a sweep on loky, whose workers
-    joblib keeps, with threads in this process, until :func:`stop_workers`.
-    One worker is ``"sequential"`` (joblib runs the points in this process).
+    importing python-control again; ``backend="loky"`` insists on loky.
+
+    ``"fork"`` where forking is not safe is ``"loky"``: so is the default
+    after a sweep on loky, whose workers joblib keeps, with threads in this
+    process, until :func:`stop_workers`.  One worker is ``"sequential"``
+    (joblib runs the points in this process).
 
     Examples
     --------
