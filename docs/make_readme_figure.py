@@ -60,6 +60,7 @@ def _rounded(values):
 
 def fingerprint(fig):
     """A SHA-256 of what `fig` shows: its size, texts and curves, not its pixels."""
+    from matplotlib.colors import to_hex
     from matplotlib.text import Text
 
     digest = hashlib.sha256()
@@ -74,8 +75,10 @@ def fingerprint(fig):
     for k, ax in enumerate(fig.axes):
         add("axes", k, ax.get_xscale(), ax.get_yscale())
         for line in ax.get_lines():
-            add("line", line.get_label(), line.get_color(), line.get_linestyle(),
-                line.get_marker(), _rounded(line.get_xdata()), _rounded(line.get_ydata()))
+            # The colour as hex: matplotlib keeps it as the user gave it ("C0",
+            # "#1f77b4" or an RGB tuple), which differs between its versions.
+            add("line", line.get_label(), to_hex(line.get_color(), keep_alpha=True),
+                line.get_linestyle(), line.get_marker(), _rounded(line.get_xdata()), _rounded(line.get_ydata()))
     return digest.hexdigest()
 
 

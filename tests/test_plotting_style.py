@@ -171,3 +171,37 @@ def test_a_run_stopped_by_its_budget_says_so_and_ends_its_time_axis_there():
     assert f"stopped at t = {result.t[-1]:.3g} s: the solver is taking very small steps" \
         in title.replace("\n", " ")
     assert style.end_time(result) == result.t[-1] < result.scenario.tf
+
+
+@pytest.mark.parametrize("output", ["path", "agg"])
+def test_the_shared_mathtext_parser_parses_as_the_renderers_own_does(output):
+    # matplotlib's Agg renderer parses formulas to paths from 3.11 and to
+    # images before: the shared parser must give what the renderer expects.
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.mathtext import MathTextParser
+
+    from twolink_ctl.plotting import formulas
+
+    class Renderer(RendererAgg):
+        pass
+
+    fig = style.new_figure()[0]
+    renderer = Renderer(100, 100, 100)
+    own = renderer.mathtext_parser = MathTextParser(output)
+    fig.canvas.get_renderer = lambda: renderer
+    formulas.share_mathtext(fig)
+    shared = renderer.mathtext_parser
+    assert shared is not own
+    prop = FontProperties(size=10)
+    first = shared.parse(r"$\dot q_1$", 100, prop)
+    expected = own.parse(r"$\dot q_1$", 100, prop)
+    assert type(first) is type(expected)
+    assert (first.width, first.height, first.depth) == (expected.width, expected.height,
+                                                        expected.depth)
+    assert shared.parse(r"$\dot q_1$", 100, prop) is first         # parsed once
+    other = Renderer(100, 100, 100)
+    other.mathtext_parser = MathTextParser(output)
+    fig.canvas.get_renderer = lambda: other
+    formulas.share_mathtext(fig)
+    assert other.mathtext_parser is shared                          # one per kind
