@@ -115,6 +115,28 @@ def test_analyze_takes_a_law_from_a_file(law_file, tmp_path):
     assert data["law"] == "half-coriolis" and "law half-coriolis" in stdout
 
 
+def test_analyze_tells_a_user_the_warnings_for_users_and_not_deprecations(monkeypatch,
+                                                                          tmp_path):
+    import warnings
+
+    from twolink_ctl import analysis
+
+    real = analysis.analyze
+
+    def warning_analysis(*args, **kwargs):
+        warnings.warn("a library's own parser call is deprecated", DeprecationWarning)
+        warnings.warn("a pending deprecation", PendingDeprecationWarning)
+        warnings.warn("the margins were computed on a coarse grid", UserWarning)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(analysis, "analyze", warning_analysis)
+    status, _, stderr = run(analyze_main, "--law", "ct", "--times", "2", "--jobs", "1",
+                            "--no-simulation-check", "--no-plots", "--out", tmp_path)
+    assert status == 0, stderr
+    assert "the margins were computed on a coarse grid" in stderr
+    assert "deprecat" not in stderr
+
+
 @pytest.mark.parametrize("spec,message", [
     ("{tmp}/missing.py:law", "law file not found: {tmp}/missing.py"),
     ("{law_file}:nolaw", "has no Law named 'nolaw' (it defines law)"),

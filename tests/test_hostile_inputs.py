@@ -105,6 +105,13 @@ def test_a_solver_failing_at_its_first_step_says_why(monkeypatch):
     with pytest.raises(tc.SimulationError, match="law explodes: ") as err:
         tc.simulate(law, tf=1.0, samples=11)
     assert "State vector is the wrong shape" not in str(err.value)
+    # Where LSODA runs take turns (SciPy before 1.17), asking it again for
+    # the reason happens in the failed run's turn.
+    import threading
+
+    monkeypatch.setattr(tc.simulation, "_LSODA_TURNS", threading.RLock())
+    with pytest.raises(tc.SimulationError, match="law explodes: "):
+        tc.simulate(law, tf=1.0, samples=11)
 
 
 # -- API calls with the wrong types --------------------------------------------------

@@ -298,7 +298,7 @@ def test_monte_carlo_on_a_local_dask_cluster_gives_the_serial_rows():
     # Dask's own scheduler.  tests/test_sweep.py runs a sweep on a cluster
     # of processes.
     with distributed.LocalCluster(n_workers=2, processes=False, threads_per_worker=1,
-                                  dashboard_address=None) as cluster, \
+                                  dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as client:
         clustered = module.monte_carlo_study(short, points, laws, backend="dask")
         assert len(client.scheduler_info()["workers"]) == 2

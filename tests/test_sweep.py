@@ -267,6 +267,65 @@ def test_forked_loky_and_thread_workers_give_the_serial_rows(pid_sweep):
             _assert_rows_equal(_comparable(left), _comparable(right))
 
 
+class _CountingLock:
+    """A lock that counts its turns."""
+
+    def __init__(self):
+        import threading
+
+        self._lock, self.turns = threading.RLock(), 0
+
+    def __enter__(self):
+        self._lock.acquire()
+        self.turns += 1
+
+    def __exit__(self, *exc):
+        self._lock.release()
+
+
+def test_before_scipy_1_17_lsoda_runs_take_turns_on_threads(pid_sweep, monkeypatch):
+    # SciPy's LSODA could not run in two threads at once before 1.17: a
+    # sweep on threads made every point fail with IntegratorConcurrencyError.
+    import threading
+
+    import joblib
+    import scipy.integrate
+
+    from twolink_ctl import simulation
+
+    monkeypatch.setattr(simulation.scipy, "__version__", "1.13.1")
+    assert simulation._scipy_before(1, 17)
+    for newer in ("1.17.0", "1.18.0.dev0+1234", "2.0.0"):
+        monkeypatch.setattr(simulation.scipy, "__version__", newer)
+        assert not simulation._scipy_before(1, 17)
+
+    solve_ivp, guard = scipy.integrate.solve_ivp, threading.Lock()
+    running = {"now": 0, "most": 0}
+
+    def watched_solve_ivp(*args, **kwargs):
+        with guard:
+            running["now"] += 1
+            running["most"] = max(running["most"], running["now"])
+        try:
+            return solve_ivp(*args, **kwargs)
+        finally:
+            with guard:
+                running["now"] -= 1
+
+    monkeypatch.setattr(scipy.integrate, "solve_ivp", watched_solve_ivp)
+    turns = _CountingLock()
+    monkeypatch.setattr(simulation, "_LSODA_TURNS", turns)
+    grid = {"ki": [0.0, 800.0, 0.0, 800.0], "m2": [1.0, 1.6]}
+    with joblib.parallel_config(backend="threading"):
+        result = tc.sweep("pid", grid, SHORT, n_jobs=2)
+    assert turns.turns == len(result) == 8 and running["most"] == 1
+    serial = {(row["ki"], row["m2"]): row for row in pid_sweep.rows}
+    for row in result.rows:
+        _assert_rows_equal(_comparable(row), _comparable(serial[row["ki"], row["m2"]]))
+    rk45 = tc.sweep("pid", {"ki": [0.0]}, SHORT.replace(method="RK45"), n_jobs=1)
+    assert turns.turns == 8 and not rk45.rows[0]["reason"]      # other methods: no turns
+
+
 def test_workers_are_forked_only_where_that_is_safe():
     import threading
 
@@ -349,8 +408,10 @@ def test_on_a_local_dask_cluster_the_rows_equal_the_serial_ones():
     distributed = pytest.importorskip("distributed")
     grid = {"kp": [100.0, 150.0], "ki": [0.0, 600.0]}
     serial = tc.sweep("pid", grid, SHORT, n_jobs=1)
+    # Any free port for the dashboard (None would mean 8787, which the
+    # robustness lesson's cluster may hold in the other test worker).
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
-                                  dashboard_address=None) as cluster, \
+                                  dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as client, \
             distributed.get_task_stream(client) as tasks:
         on_dask = tc.sweep("pid", grid, SHORT, backend="dask")

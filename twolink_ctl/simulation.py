@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import threading
@@ -266,12 +267,37 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
                    guard.calls, wall_time)
 
 
+def _scipy_before(major, minor):
+    """Whether the installed SciPy is older than `major`.`minor`."""
+    try:
+        installed = tuple(int(part) for part in scipy.__version__.split(".")[:2])
+    except ValueError:  # a version string we cannot read: assume a new one
+        return False
+    return installed < (major, minor)
+
+
+#: SciPy's LSODA was Fortran with state of its own until SciPy 1.17: a
+#: second run in another thread of the process (a sweep on threads, a Dask
+#: worker's threads) stopped with ``IntegratorConcurrencyError``.  There,
+#: LSODA runs take turns; the integration holds the GIL nearly all along,
+#: so threads lose no speed by it.  Re-entrant: a failed run asks the solver
+#: again for its reason (:func:`_failure`) before it lets go.
+_LSODA_TURNS = threading.RLock() if _scipy_before(1, 17) else None
+
+
+def _one_at_a_time(method):
+    """The lock an integration by `method` must hold (or a context that holds none)."""
+    if _LSODA_TURNS is not None and str(method).upper() == "LSODA":
+        return _LSODA_TURNS
+    return contextlib.nullcontext()
+
+
 def _integrate(compiled, law, scenario, timepts, x0, counter, events):
     """The response of one run, or None where the guard gave up on it."""
     kwargs = {"rtol": scenario.rtol, "atol": scenario.atol}
     if events:  # scipy runs its event machinery for an empty list too
         kwargs["events"] = list(events)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), _one_at_a_time(scenario.method):
         try:
             # The compiled evaluation of the diagram, integrated by
             # python-control; the outputs come in one pass afterwards.
@@ -337,7 +363,7 @@ def _failure(system, scenario, x0, kwargs, err):
     reason is found by asking it again directly.
     """
     try:
-        with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"), _one_at_a_time(scenario.method):
             solution = scipy.integrate.solve_ivp(
                 lambda t, x: system.dynamics(t, x, [], scenario_params(scenario)),
                 (0.0, scenario.tf), x0, method=scenario.method,

@@ -117,9 +117,16 @@ def accurate_line(choice):
     if choice is None:
         return "No candidate kept every law within Drake's accuracy.\n"
     drake = choice["drake"]
-    return (f"Cheapest setting within Drake's {drake['error_rad']:.0e} rad on every law: "
+    line = (f"Cheapest setting within Drake's {drake['error_rad']:.0e} rad on every law: "
             f"{_setting(choice)}: {choice['wall_s_per_run'] / drake['wall_s']:.1f}x Drake's "
-            f"{seconds(drake['wall_s'], 'ms')}; goal <= 2x).\n")
+            f"{seconds(drake['wall_s'], 'ms')}; goal <= 2x).")
+    floors = choice.get("floors")
+    if floors:
+        line += (f"  At that setting the same equations as one flat function take "
+                 f"{seconds(floors['flat_solve_ivp_s'], 'ms')} in `solve_ivp`, and "
+                 f"{seconds(floors['flat_through_input_output_response_s'], 'ms')} through "
+                 f"`control.input_output_response` (medians over the laws).")
+    return line + "\n"
 
 
 def cli_table(cli):

@@ -264,6 +264,22 @@ def choose_default(table, goal=ACCURACY_GOAL):
             "goal_rad": goal, "drake": DRAKE}
 
 
+def floors_at(choice, laws, repeats):
+    """What the flat equations alone take at the setting `choice`, per run.
+
+    Medians over `laws` of the flat ``solve_ivp`` and of the same flat
+    function integrated by ``control.input_output_response`` (no diagram at
+    all): the floor of any simulation whose simulator of record is
+    python-control's.
+    """
+    solver = {key: choice[key] for key in ("method", "rtol", "atol")}
+    cases = simulate_cases(laws, repeats, plain=False, solver=solver)["laws"].values()
+    return {"flat_solve_ivp_s": statistics.median(
+                case["flat_solve_ivp_s"]["median"] for case in cases),
+            "flat_through_input_output_response_s": statistics.median(
+                case["flat_through_input_output_response_s"]["median"] for case in cases)}
+
+
 # -- the command line ---------------------------------------------------------
 
 CLI_CASES = {
@@ -368,6 +384,9 @@ def run(quick):
     results["default"] = choose_default(table)
     # Drake's accuracy, and what it costs here (its goal: 2x Drake's time).
     results["accurate"] = choose_default(table, DRAKE["error_rad"])
+    if results["accurate"] is not None:
+        results["accurate"]["floors"] = floors_at(results["accurate"], laws[:2] if quick
+                                                  else laws, 1 if quick else 3)
     results["cli"] = cli_cases(QUICK_CLI if quick else tuple(CLI_CASES), 1 if quick else 5)
     results["sweep"] = {"skipped": "--quick"} if quick else sweep_case(64, 3)
     results["load_after"] = load()

@@ -228,8 +228,8 @@ class Linearizer:
     --------
     >>> lin = Linearizer("pid")
     >>> point = lin.rest_point((0.0, 0.0))
-    >>> [np.round(np.poly(lin.state_matrix(point, ki=k))[-1], 3) for k in (500.0, 1000.0)]
-    [np.float64(250000.0), np.float64(1000000.0)]
+    >>> [float(np.round(np.poly(lin.state_matrix(point, ki=k))[-1], 3)) for k in (500.0, 1000.0)]
+    [250000.0, 1000000.0]
     """
 
     def __init__(self, law, scenario=None, step=FINITE_DIFFERENCE_STEP):

@@ -189,8 +189,7 @@ def analyse_law(law, scenario, times, at, simulation_check, progress=None):
     """
     law_object = get_law(law)
     result = error = None
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with common.warnings_for_users() as caught:
         try:
             result = analysis.analyze(law_object, scenario, times=times, at=at,
                                       simulation=simulation_check and law_object.integral_action,
@@ -348,10 +347,9 @@ def main(argv=None):
     can be called from Python and tests.
     """
     parser = build_parser()
-    with warnings.catch_warnings(record=True) as caught:
-        # A terminal gets one-line messages, not Python warnings with
-        # file names and source lines.
-        warnings.simplefilter("always")
+    # A terminal gets one-line messages, not Python warnings with file
+    # names and source lines.
+    with common.warnings_for_users() as caught:
         status = common.run(parser, lambda args: run_command(args, parser, argv), argv)
     _report_warnings(parser.prog, caught)
     return status

@@ -28,11 +28,13 @@ the folder, its lock and ``run.json``: :mod:`twolink_ctl.cli.output`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
 import sys
 import traceback
+import warnings
 from pathlib import Path
 
 from ..errors import ParameterError
@@ -50,7 +52,7 @@ __all__ = [
     # how a run ends (stop.py, output.py)
     "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
     "EXIT_HANGUP", "UsageError", "Interrupted", "run", "run_quietly", "signals_deferred",
-    "exit_status", "describe_exception", "OutputRun", "FileWriter", "RECORD_NAME", "RUN_STATUSES", "versions",
+    "exit_status", "describe_exception", "warnings_for_users", "OutputRun", "FileWriter", "RECORD_NAME", "RUN_STATUSES", "versions",
     # where it talks (console.py)
     "Console", "Table", "Column", "ProgressBar", "format_number", "laws_progress",
     # argument types and names
@@ -87,6 +89,22 @@ def describe_exception(err):
     if frames:
         line += f" ({Path(frames[-1].filename).name}, line {frames[-1].lineno})"
     return line
+
+
+@contextlib.contextmanager
+def warnings_for_users():
+    """Record every warning the block gives a user, each time it is given.
+
+    ``with warnings_for_users() as caught:``; the command reports them in
+    one line each.  Deprecation warnings are left out: they tell the
+    authors of a library's callers (matplotlib's of its own parser, say)
+    what to change, and are no news to a user at a terminal.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("ignore", PendingDeprecationWarning)
+        yield caught
 
 
 def exit_status(status):

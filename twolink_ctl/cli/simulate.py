@@ -18,7 +18,6 @@ import dataclasses
 import os
 import sys
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -262,10 +261,9 @@ def simulate_law(law, scenario, out, options, progress=None):
     """
     outcome = LawOutcome()
     law_object = get_law(law)
-    with warnings.catch_warnings(record=True) as caught:
-        # A student's terminal gets one-line messages, not Python warnings
-        # with file names; the solver's own advice is kept.
-        warnings.simplefilter("always")
+    # A student's terminal gets one-line messages, not Python warnings with
+    # file names; the solver's own advice is kept.
+    with common.warnings_for_users() as caught:
         try:
             result = simulation.simulate(law_object, scenario, progress=progress)
         except SimulationError as err:
