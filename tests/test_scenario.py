@@ -49,6 +49,8 @@ def _edit(tmp_path, old, new):
     ("kv = 20.0", "kvv = 20.0", r"unknown key gains\.kvv \(did you mean 'kv'\?\)"),
     ("m2 = 1.0 ", "m2 = -1.0 ", r"arm\.m2 must be positive"),
     ("kp = 100.0", 'kp = "fast"', r"gains\.kp must be a number, got 'fast'"),
+    # A string with a newline is shown escaped: the message stays one line.
+    ("kp = 100.0", 'kp = "\\n"', r"gains\.kp must be a number, got '\\n' \(allowed"),
     ("samples = 1000", "samples = 1", r"simulation\.samples must be at least 2"),
     ("period = 1.0", "period = 0.0", r"trajectory\.period must be positive"),
     ("q = [0.1, 0.0]", "q = [0.1]", r"initial_state\.q must have 2 entries"),

@@ -22,7 +22,10 @@ __all__ = [
 
 
 def _describe(value):
-    return repr(value) if not isinstance(value, str) else f"'{value}'"
+    """`value` as a message shows it: a string in quotes, on one line."""
+    if isinstance(value, str) and value.isprintable():
+        return f"'{value}'"
+    return repr(value)   # escapes a newline or a tab in a string
 
 
 def finite_number(field, value, allowed="a finite number"):
