@@ -292,6 +292,20 @@ def test_simulation_just_below_and_above_the_limit():
     assert not above.converging and (above.diverged or above.growth > 2)
 
 
+def test_the_simulation_check_made_apart_is_the_one_made_inside():
+    inside = analysis.analyze("pid", times=3, simulation=True, simulation_tf=3.0)
+    without = analysis.analyze("pid", times=3)
+    apart = analysis.with_simulation_checks(without, 3.0)
+    assert without.simulation_checks == () and len(apart.simulation_checks) == 2
+    assert [vars(check) for check in apart.simulation_checks] == \
+        [vars(check) for check in inside.simulation_checks]          # eq=False: by fields
+    assert [check.ki for check in apart.simulation_checks] == pytest.approx(
+        [0.8 * inside.ki_limit, 1.25 * inside.ki_limit], rel=1e-12)
+    assert apart.wall_time > without.wall_time
+    no_integral = analysis.analyze("ct", times=3)
+    assert analysis.with_simulation_checks(no_integral, 3.0) is no_integral
+
+
 # -- the report -----------------------------------------------------------------------
 
 EXPECTED_KEYS = ["law", "gains", "times", "poles", "max_real_part", "min_damping",

@@ -74,11 +74,15 @@ def test_simulate_in_workers_writes_what_one_after_another_writes(tmp_path):
     assert record(parallel)["status"] == "ok"
 
 
-def test_analyze_in_workers_writes_what_one_after_another_writes(tmp_path):
+@pytest.mark.parametrize("options", [FAST_ANALYSIS, ["--times", "3", "--tf", "3"]],
+                         ids=["without-simulation-check", "with-simulation-check"])
+def test_analyze_in_workers_writes_what_one_after_another_writes(tmp_path, options):
+    # With the check, one law in two workers has it made beside its figures
+    # (cli.analyze.check_law), and one after another inside the analysis.
     serial, parallel = tmp_path / "serial", tmp_path / "parallel"
     done = {}
     for folder, jobs in ((serial, 1), (parallel, 2)):
-        done[jobs] = run(analyze.main, "--law", "pid", *FAST_ANALYSIS, "--jobs", jobs,
+        done[jobs] = run(analyze.main, "--law", "pid", *options, "--jobs", jobs,
                          "--out", folder)
     assert done[1][0] == done[2][0] == 0 and done[1][2] == done[2][2] == ""
     assert done[1][1].splitlines()[:-1] == done[2][1].splitlines()[:-1]  # but the time
@@ -88,6 +92,8 @@ def test_analyze_in_workers_writes_what_one_after_another_writes(tmp_path):
                                "pid_poles.png"]
     assert written == contents(serial)
     assert record(parallel) == record(serial)
+    checks = written["pid_analysis.md"].decode().count("simulation, Ki = ")
+    assert checks == (0 if "--no-simulation-check" in options else 2)
 
 
 def test_analyze_jobs_is_checked_before_anything_is_written(tmp_path):

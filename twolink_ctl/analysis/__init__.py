@@ -21,7 +21,8 @@ module             job
 ``margins``        gain, phase and disk margins at the plant input
 ``ki_limit``       the Ki limit by Routh-Hurwitz, on the linearisation, by
                    simulation, for the law analysed
-``result``         :class:`LawAnalysis`, :func:`analyze`, the JSON report
+``result``         :class:`LawAnalysis`, :func:`analyze`,
+                   :func:`with_simulation_checks`, the JSON report
 =================  ==========================================================
 
 The text of the reports (terminal and Markdown) is in
@@ -77,7 +78,7 @@ from .margins import (FIGURES, JointMargins, LoopMargins, MarginRange, disk_marg
                       gain_margin_kind, json_number, loop_margins, margins_along_trajectory)
 from .poles import (PoleAnalysis, RestDynamics, damping_ratios, frozen_time_analysis,
                     rest_analysis, rest_dynamics)
-from .result import LawAnalysis, analyze
+from .result import LawAnalysis, analyze, with_simulation_checks
 
 __all__ = [
     "DEFAULT_TIMES", "REST_CONFIGURATION", "FINITE_DIFFERENCE_STEP",
@@ -89,7 +90,7 @@ __all__ = [
     "loop_margins", "margins_along_trajectory", "disk_margin",
     "ki_limit_routh_hurwitz", "routh_hurwitz_limit", "ki_limit_linearized", "KiSweep",
     "ki_sweep", "SimulationCheck", "simulation_check",
-    "LawAnalysis", "analyze", "json_number",
+    "LawAnalysis", "analyze", "with_simulation_checks", "json_number",
     # Kept here while callers move to twolink_ctl.report:
     "markdown_report", "format_number", "format_poles",
 ]

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time as _time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -30,7 +30,8 @@ from .margins import (LoopMargins, MarginRange, json_number, loop_margins, loop_
 from .poles import (PoleAnalysis, RestDynamics, frozen_time_analysis, relative_difference,
                     rest_dynamics, sorted_poles)
 
-__all__ = ["LawAnalysis", "analyze", "verdict_lines", "SWEEP_POINTS"]
+__all__ = ["LawAnalysis", "analyze", "with_simulation_checks", "verdict_lines",
+           "SWEEP_POINTS"]
 
 #: Gains in the Ki sweep of :func:`analyze` (a smooth curve for the figure).
 SWEEP_POINTS = 51
@@ -233,9 +234,7 @@ def analyze(law, scenario=None, times=None, at=(), simulation=False, simulation_
     point = linearizer.rest_point()
     rest_A = linearizer.state_matrix(point)
     rest = PoleAnalysis(law, (point,), [sorted_poles(np.linalg.eigvals(rest_A))])
-    extra = {}
-    if law.integral_action:
-        extra = _integral_action(linearizer, simulation, simulation_tf)
+    extra = _integral_action(linearizer) if law.integral_action else {}
     result = LawAnalysis(
         law=law, scenario=scenario,
         trajectory=frozen_time_analysis(linearizer, times=times),
@@ -246,11 +245,30 @@ def analyze(law, scenario=None, times=None, at=(), simulation=False, simulation_
         rest_dynamics=rest_dynamics(rest_A, linearizer.state_labels, point, scenario.arm),
         **extra)
     object.__setattr__(result, "wall_time", _time.perf_counter() - start)
-    return result
+    return with_simulation_checks(result, simulation_tf) if simulation else result
 
 
-def _integral_action(linearizer, simulation, simulation_tf):
-    """The Ki limit three ways, for the law of `linearizer`."""
+def with_simulation_checks(analysis, tf=10.0):
+    """`analysis` with the third way to its Ki limit: :func:`simulation_check`.
+
+    Two runs of its law, just below and just above its limit, over `tf`
+    [s]; their time is added to :attr:`LawAnalysis.wall_time`.  A law
+    without integral action, or without a finite limit, has no check:
+    `analysis` is returned as it is.  Apart, so that the runs can be made
+    beside the analysis' other work (the command line does, in a worker of
+    its own).
+    """
+    limit = analysis.ki_limit
+    if not analysis.law.integral_action or limit is None or not math.isfinite(limit):
+        return analysis
+    start = _time.perf_counter()
+    checks = tuple(simulation_check(analysis.scenario, limit, tf=tf, law=analysis.law))
+    return replace(analysis, simulation_checks=checks,
+                   wall_time=analysis.wall_time + _time.perf_counter() - start)
+
+
+def _integral_action(linearizer):
+    """The Ki limit two ways on the linearisation, for the law of `linearizer`."""
     scenario = linearizer.scenario
     rh = routh_hurwitz_limit(linearizer)
     # The sweep (for the figure) spans twice the limit expected; its sign
@@ -259,13 +277,8 @@ def _integral_action(linearizer, simulation, simulation_tf):
     top = 2 * max(expected, scenario.ki)
     sweep = ki_sweep(law=linearizer, ki_values=np.linspace(0.0, top, SWEEP_POINTS))
     linearized = ki_limit_linearized(law=linearizer, bracket=sweep.stability_bracket())
-    limit = rh if math.isfinite(rh) else linearized
-    checks = ()
-    if simulation and math.isfinite(limit):
-        checks = tuple(simulation_check(scenario, limit, tf=simulation_tf,
-                                        law=linearizer.law))
     return {"ki_limit_routh_hurwitz": rh, "ki_limit_linearized": linearized,
-            "ki_sweep": sweep, "simulation_checks": checks}
+            "ki_sweep": sweep}
 
 
 def verdict_lines(analysis):

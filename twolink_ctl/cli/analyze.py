@@ -182,18 +182,45 @@ def _check_before_writing(args):
 def analyse_law(law, scenario, times, at, simulation_check, progress=None):
     """The analysis of one law: ``(result, error, notes)``, in this process or a worker.
 
+    With `simulation_check`, a law with integral action is also simulated
+    at its Ki limit (else :func:`check_law` can do it afterwards).
     `result` is None if the analysis failed, and `error` then says why in
     one line; `notes` are the first lines of the warnings it gave.  In a
     worker `law` is how to find the law (:func:`~twolink_ctl.cli.common.law_spec`)
     and the result comes back without it, for the caller to attach its own.
     """
     law_object = get_law(law)
+    return _attempted(law, law_object, lambda: analysis.analyze(
+        law_object, scenario, times=times, at=at,
+        simulation=simulation_check and law_object.integral_action, simulation_tf=scenario.tf))
+
+
+def check_law(law, result, out, fmt, figure):
+    """The simulation check of one law's analysis, and the figure that shows it.
+
+    Two runs of the law at its Ki limit times 0.8 and 1.25
+    (:func:`~twolink_ctl.analysis.with_simulation_checks`), made beside the
+    other figures of the law.  Returns ``(result, error, notes, writer)``:
+    the first three as :func:`analyse_law` gives them, the result now with
+    its checks; `writer` says what was written of the ``ki_sweep`` figure
+    (with `figure`), which marks them.
+    """
+    law_object = get_law(law)
+    checked = common.with_law(law, result)
+    checked, error, notes = _attempted(law, law_object, lambda: analysis.with_simulation_checks(
+        checked, checked.scenario.tf))
+    writer = common.FileWriter()
+    if checked is not None and figure:
+        writer = write_figures(law, checked, out, fmt, ["ki_sweep"])
+    return checked, error, notes, writer
+
+
+def _attempted(law, law_object, analyse):
+    """``(result, error, notes)`` of ``analyse()``: a failure in one line, warnings as notes."""
     result = error = None
     with common.warnings_for_users() as caught:
         try:
-            result = analysis.analyze(law_object, scenario, times=times, at=at,
-                                      simulation=simulation_check and law_object.integral_action,
-                                      simulation_tf=scenario.tf)
+            result = analyse()
         except SimulationError as err:
             error = f"law {law_object.name}: the analysis failed: {err}"
         except Exception as err:  # noqa: BLE001 - numerical failures, a law's own bug
@@ -249,18 +276,31 @@ def run_command(args, parser, argv):
         parallel = jobs > 1
         if parallel:
             share_state_space_systems()
+        # With fewer laws than workers, a worker would wait while a law's
+        # simulation check runs: it is made beside the figures instead.
+        apart = parallel and len(laws) < jobs and args.simulation_check
         tasks = [(common.law_spec(law) if parallel else law, common.scenario_for(law, scenario),
-                  args.times, at, args.simulation_check) for law in laws]
+                  args.times, at, args.simulation_check and not apart) for law in laws]
+        checked = [apart and law.integral_action for law in laws]
 
         def follow_up(index, outcome):
-            result = outcome[0]
-            if result is None or args.no_plots:
+            result, spec = outcome[0], tasks[index][0]
+            if result is None:
                 return []
+            # The simulation check first: it takes longest, and its figure
+            # (ki_sweep, which marks the runs) is drawn after it.
+            later = [(check_law, (spec, result, out.path, args.format, not args.no_plots))
+                     ] if checked[index] else []
+            if args.no_plots:
+                return later
             from .. import plotting
 
-            parts = plotting.analysis_figure_groups(result, groups) if groups > 1 else [None]
-            return [(write_figures, (tasks[index][0], result, out.path, args.format, part))
-                    for part in parts]
+            names = [name for name in plotting.analysis_figure_names(result)
+                     if not (checked[index] and name == "ki_sweep")]
+            parts = plotting.analysis_figure_groups(result, groups, names) if groups > 1 \
+                else [names]
+            return later + [(write_figures, (spec, result, out.path, args.format, part))
+                            for part in parts]
 
         started = time.perf_counter()
         console.progress.restart()
@@ -268,7 +308,12 @@ def run_command(args, parser, argv):
                                progress=common.laws_progress(console, laws),
                                first_share=1.0 if args.no_plots else _ANALYSIS_SHARE) \
                 as outcomes:
-            for law, ((result, error, law_notes), writers) in zip(laws, outcomes):
+            for law, is_checked, ((result, error, law_notes), values) in zip(laws, checked,
+                                                                               outcomes):
+                writers = values
+                if is_checked and result is not None:
+                    (result, error, check_notes, writer), writers = values[0], values[1:]
+                    law_notes, writers = law_notes + check_notes, [writer, *writers]
                 _report_law(console, out, law, result, error, law_notes, writers, verdicts)
         console.progress.clear()
         problems = len(out.writer.problems)
@@ -284,23 +329,25 @@ def _report_law(console, out, law, result, error, notes, writers, verdicts):
     for note in notes:
         # Warnings of a worker come back as text: say them as this process' own.
         warnings.warn(note, stacklevel=1)
-    if result is None:
-        console.error(error)
-        out.outcome(law.name, "failed", error)
-        return
-    result = common.with_law(law, result)
     problems = len(out.writer.problems)
     figures = []
-    for writer in writers:
+    for writer in writers:   # also of a law whose simulation check then failed
         out.writer.extend(writer)
         figures += writer.written
-    write_reports(result, out.path, _in_order(figures, law), out.writer)
-    verdicts[law.name] = {"stable": bool(result.stable), "verdict": result.verdict}
-    console.say(report.terminal_report(result))
-    console.say()
+    if result is None:
+        console.error(error)
+    else:
+        result = common.with_law(law, result)
+        write_reports(result, out.path, _in_order(figures, law), out.writer)
+        verdicts[law.name] = {"stable": bool(result.stable), "verdict": result.verdict}
+        console.say(report.terminal_report(result))
+        console.say()
     for problem in out.writer.problems[problems:]:
         console.error(problem)
-    out.outcome(law.name, "failed" if out.writer.problems[problems:] else "ok")
+    if result is None:
+        out.outcome(law.name, "failed", error)
+    else:
+        out.outcome(law.name, "failed" if out.writer.problems[problems:] else "ok")
 
 
 def _in_order(figures, law):

@@ -426,15 +426,16 @@ def analysis_figure_names(analysis):
             if name != "ki_sweep" or getattr(analysis, "ki_sweep", None) is not None]
 
 
-def analysis_figure_groups(analysis, count):
-    """The figures of `analysis` in `count` groups of about equal cost.
+def analysis_figure_groups(analysis, count, names=None):
+    """The figures of `analysis` (or `names` of them) in `count` groups of about equal cost.
 
     For drawing them in `count` worker processes, one
     :func:`save_analysis_figures` call per group; largest first, each to
     the group with the least so far.
     """
+    names = analysis_figure_names(analysis) if names is None else names
     groups, totals = [[] for _ in range(max(1, count))], [0.0] * max(1, count)
-    for name in sorted(analysis_figure_names(analysis), key=lambda n: -ANALYSIS_COST[n]):
+    for name in sorted(names, key=lambda n: -ANALYSIS_COST[n]):
         k = totals.index(min(totals))
         groups[k].append(name)
         totals[k] += ANALYSIS_COST[name]
