@@ -96,6 +96,25 @@ def test_analyze_in_workers_writes_what_one_after_another_writes(tmp_path, optio
     assert checks == (0 if "--no-simulation-check" in options else 2)
 
 
+def test_a_simulation_check_that_fails_beside_the_figures_leaves_a_true_record(
+        tmp_path, monkeypatch):
+    from twolink_ctl import analysis
+
+    def failing_check(result, tf):
+        raise RuntimeError("no runs today")
+
+    monkeypatch.setattr(analysis, "with_simulation_checks", failing_check)  # forked workers too
+    status, _, stderr = run(analyze.main, "--law", "pid", "--times", "3", "--tf", "3",
+                            "--jobs", 2, "--out", tmp_path)
+    assert status == 1
+    assert "law pid: the analysis failed: RuntimeError: no runs today" in stderr
+    data = json.loads((tmp_path / "run.json").read_text())
+    files = sorted(p.name for p in tmp_path.iterdir() if p.name != "run.json")
+    assert files == ["pid_bode.png", "pid_margins.png", "pid_nyquist.png", "pid_poles.png"]
+    assert sorted(data["analysis"]["files"]) == sorted([*files, "run.json"])
+    assert data["status"] == "failed"
+
+
 def test_analyze_jobs_is_checked_before_anything_is_written(tmp_path):
     status, _, stderr = run(analyze.main, "--jobs", "0", "--out", tmp_path / "out")
     assert status == 2 and "--jobs" in stderr and "Traceback" not in stderr
