@@ -78,7 +78,8 @@ def fingerprint(fig):
             # The colour as hex: matplotlib keeps it as the user gave it ("C0",
             # "#1f77b4" or an RGB tuple), which differs between its versions.
             add("line", line.get_label(), to_hex(line.get_color(), keep_alpha=True),
-                line.get_linestyle(), line.get_marker(), _rounded(line.get_xdata()), _rounded(line.get_ydata()))
+                line.get_linestyle(), line.get_marker(), _rounded(line.get_xdata()),
+                _rounded(line.get_ydata()))
     return digest.hexdigest()
 
 

@@ -308,11 +308,10 @@ def run_command(args, parser, argv):
                                progress=common.laws_progress(console, laws),
                                first_share=1.0 if args.no_plots else _ANALYSIS_SHARE) \
                 as outcomes:
-            for law, is_checked, ((result, error, law_notes), values) in zip(laws, checked,
-                                                                               outcomes):
-                writers = values
-                if is_checked and result is not None:
-                    (result, error, check_notes, writer), writers = values[0], values[1:]
+            for law, is_checked, ((result, error, law_notes), writers) in zip(laws, checked,
+                                                                                outcomes):
+                if is_checked and result is not None:   # check_law's value comes first
+                    (result, error, check_notes, writer), *writers = writers
                     law_notes, writers = law_notes + check_notes, [writer, *writers]
                 _report_law(console, out, law, result, error, law_notes, writers, verdicts)
         console.progress.clear()
@@ -344,10 +343,8 @@ def _report_law(console, out, law, result, error, notes, writers, verdicts):
         console.say()
     for problem in out.writer.problems[problems:]:
         console.error(problem)
-    if result is None:
-        out.outcome(law.name, "failed", error)
-    else:
-        out.outcome(law.name, "failed" if out.writer.problems[problems:] else "ok")
+    failed = result is None or out.writer.problems[problems:]
+    out.outcome(law.name, "failed" if failed else "ok", error)
 
 
 def _in_order(figures, law):

@@ -52,7 +52,8 @@ __all__ = [
     # how a run ends (stop.py, output.py)
     "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
     "EXIT_HANGUP", "UsageError", "Interrupted", "run", "run_quietly", "signals_deferred",
-    "exit_status", "describe_exception", "warnings_for_users", "OutputRun", "FileWriter", "RECORD_NAME", "RUN_STATUSES", "versions",
+    "exit_status", "describe_exception", "warnings_for_users", "OutputRun", "FileWriter",
+    "RECORD_NAME", "RUN_STATUSES", "versions",
     # where it talks (console.py)
     "Console", "Table", "Column", "ProgressBar", "format_number", "laws_progress",
     # argument types and names
