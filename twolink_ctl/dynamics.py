@@ -35,7 +35,7 @@ __all__ = [
     "forward_dynamics_entries", "inverse_dynamics_entries",
     "gravity_torque", "friction_torque", "nonlinear_torque", "forward_dynamics",
     "inverse_dynamics", "tool_position", "elbow_position", "tool_jacobian", "kinetic_energy",
-    "potential_energy", "total_energy",
+    "potential_energy", "total_energy", "regressor", "regressor_entries",
 ]
 
 
@@ -230,6 +230,32 @@ def inverse_dynamics_entries(q1, q2, dq1, dq2, ddq1, ddq2, arm):
     return tau1, tau2
 
 
+def regressor_entries(q1, q2, dq1, dq2, v1, v2, acc1, acc2, arm):
+    r"""``(Y11, Y12, Y21, Y22)`` [m^2/s^2] of the regressor on entries.
+
+    ``Y(q, dq, v, a) (m1, m2 + payload) = M(q) a + C(q, dq) v + G(q)``: the
+    point-mass arm's torque is linear in its two masses.  Only the lengths
+    ``a1, a2`` and ``g`` of `arm` are read; ``Y21 = 0`` (the mass at the
+    elbow exerts no torque on joint 2).  Friction is not in it.
+    """
+    trig = _trig(q2)
+    c2, s2 = trig.cos(q2), trig.sin(q2)
+    c1, c12 = trig.cos(q1), trig.cos(q1 + q2)
+    a1, a2, g = arm.a1, arm.a2, arm.g
+    # The coefficients of the tip mass in M11, M12 = M21, M22, in C's
+    # entries (h / tip mass) and in G1, G2.
+    m11 = a1**2 + a2**2 + 2 * a1 * a2 * c2
+    m12 = a2**2 + a1 * a2 * c2
+    m22 = a2**2
+    h = a1 * a2 * s2
+    g2 = g * a2 * c12
+    y11 = a1**2 * acc1 + g * a1 * c1
+    y12 = (m11 * acc1 + m12 * acc2 - h * (dq2 * v1 + (dq1 + dq2) * v2)
+           + g * a1 * c1 + g2)
+    y22 = m12 * acc1 + m22 * acc2 + h * dq1 * v1 + g2
+    return y11, y12, 0.0 * y11, y22
+
+
 # -- The same equations on 2-vectors ------------------------------------------
 
 def joint_vectors(*named):
@@ -317,6 +343,49 @@ def inverse_dynamics(q, dq, ddq, arm):
     """Joint torques ``tau = M(q) ddq + V(q, dq) + G(q) + F(dq)`` [N m]."""
     q, dq, ddq = joint_vectors(("q", q), ("dq", dq), ("ddq", ddq))
     return np.array(inverse_dynamics_entries(q[0], q[1], dq[0], dq[1], ddq[0], ddq[1], arm))
+
+
+def regressor(q, dq, v, a, arm):
+    r"""The regressor ``Y`` [m^2/s^2] of the point-mass arm, linear in its masses.
+
+    .. math::
+
+        Y(q, \dot q, v, a)\,\theta = M(q)\,a + C(q, \dot q)\,v + G(q),
+        \qquad \theta = (m_1,\; m_2 + \text{payload}),
+
+    with ``C`` the Christoffel form (:func:`coriolis_matrix`, ``C dq =
+    V``).  With ``v = dq`` and ``a = ddq`` it gives the inverse dynamics
+    without friction; the Slotine-Li adaptive law uses ``v = dq_d + lam e``,
+    ``a = ddq_d + lam de``.  Only `arm`'s lengths ``a1, a2`` [m] and ``g``
+    [m/s^2] are read: the masses are what ``Y`` multiplies.
+
+    Parameters
+    ----------
+    q, dq : array_like, shape (2,) or (2, N)
+        Joint angles [rad] and rates [rad/s].
+    v, a : array_like, same shape
+        The vectors ``C`` and ``M`` multiply [rad/s], [rad/s^2].
+    arm : ArmParams
+
+    Returns
+    -------
+    ndarray, shape (2, 2) or (2, 2, N)
+
+    Examples
+    --------
+    With ``v = dq`` it is the inverse dynamics:
+
+    >>> arm = ArmParams(m1=1.0, m2=1.5)
+    >>> q, dq, ddq = [0.1, 0.2], [0.3, -0.4], [0.7, 0.8]
+    >>> Y = regressor(q, dq, dq, ddq, arm)
+    >>> bool(np.allclose(Y @ (arm.m1, arm.tip_mass), inverse_dynamics(q, dq, ddq, arm)))
+    True
+    """
+    q, dq, v, a = joint_vectors(("q", q), ("dq", dq), ("v", v), ("a", a))
+    y11, y12, y21, y22 = regressor_entries(q[0], q[1], dq[0], dq[1], v[0], v[1],
+                                           a[0], a[1], arm)
+    y21 = np.broadcast_to(y21, np.shape(y11))
+    return np.array([[y11, y12], [y21, y22]])
 
 
 def tool_position(q, arm):
