@@ -22,6 +22,7 @@ import pytest
 import control as ct
 import twolink_ctl as tc
 from twolink_ctl import analysis
+from twolink_ctl.analysis.linearize import joint_loop_matrices
 from twolink_ctl.analysis.margins import _structured_singular_value
 from reference import LAW_NUMBER, flat_rhs
 
@@ -222,6 +223,68 @@ def test_gain_margin_is_where_the_scaled_loop_goes_unstable(law, t):
 
         inside = 1.01 if joint.gain_margin < 1 else 0.99
         assert worst(inside * joint.gain_margin) < 0 < worst(joint.gain_margin / inside)
+
+
+def _state_space_margins(a, b, c, d):
+    """Phase margin [deg] and gain margin of one SISO loop, from its state space.
+
+    No transfer function and nothing cancelled: ``L(jw) = c (jwI - a)^-1 b + d``
+    on a fine grid, each crossing bracketed and found by Brent's method.  As
+    control.stability_margins, w = 0 counts as a phase crossover, and the
+    figures are the smallest phase margin and the gain margin nearest 1
+    (smallest ``|log gm|``).
+    """
+    from scipy.optimize import brentq
+
+    def response(w):
+        return complex(c @ np.linalg.solve(1j * w * np.eye(len(a)) - a, b) + d)
+
+    omega = np.logspace(-3, 4, 20001)
+    values = np.array([response(w) for w in omega])
+    phase_margins, gain_margins = [], []
+    magnitude = np.abs(values) - 1
+    for k in np.flatnonzero(np.sign(magnitude[:-1]) != np.sign(magnitude[1:])):
+        w = brentq(lambda w: abs(response(w)) - 1, omega[k], omega[k + 1], xtol=1e-14)
+        phase_margins.append(math.degrees(np.angle(-response(w), deg=False)) % 360)
+    try:                    # the phase crossover at w = 0 (L(0) real and negative)
+        static = complex(c @ np.linalg.solve(-a, b) + d)
+        if static.real < 0:
+            gain_margins.append(-1 / static.real)
+    except np.linalg.LinAlgError:
+        pass                # an integrator: L(0) is infinite
+    imag = values.imag
+    for k in np.flatnonzero(np.sign(imag[:-1]) != np.sign(imag[1:])):
+        if values[k].real >= 0:
+            continue
+        w = brentq(lambda w: response(w).imag, omega[k], omega[k + 1], xtol=1e-14)
+        gain_margins.append(-1 / response(w).real)
+    phase_margins = [pm - 360 if pm > 180 else pm for pm in phase_margins]
+    pm = min(phase_margins, key=abs) if phase_margins else math.inf
+    gm = min(gain_margins, key=lambda g: abs(math.log(g))) if gain_margins else math.inf
+    return pm, gm
+
+
+@pytest.mark.parametrize("law", ["pid", "ct-gravity"])
+def test_margins_along_the_reference_match_the_uncancelled_state_space(law):
+    """Nothing the linearisation resolves is cancelled: at 10 frozen times
+    (t = 0.25 s among them, where pid's loop has a pole at -15.56047 and a
+    zero at -15.56069) the margins equal the ones computed on the state
+    space, which cancels nothing, to 1e-7 (minreal at python-control's
+    default tolerance was 3.5e-4 deg and 3e-5 off)."""
+    scenario = tc.Scenario()
+    for t in np.linspace(0.05, 1.85, 10).round(2).tolist() + [0.25]:
+        margins = analysis.loop_margins(law, scenario, t=t)
+        for j, joint in enumerate(margins.joints):
+            a, b, c, d = joint_loop_matrices(margins.loop, j)
+            pm, gm = _state_space_margins(a, b, c, d)
+            assert joint.phase_margin_deg == pytest.approx(pm, rel=1e-7, abs=1e-7), (t, j)
+            assert joint.gain_margin == pytest.approx(gm, rel=1e-7), (t, j)
+
+
+def test_pid_phase_margin_at_a_quarter_second_keeps_its_near_pole_zero_pair():
+    margins = analysis.loop_margins("pid", t=0.25)
+    assert margins.joints[0].phase_margin_deg == pytest.approx(74.625920, abs=2e-6)
+    assert len(margins.joint_loops()[0].poles()) == 6
 
 
 def test_closing_the_broken_loop_gives_the_closed_loop_linearisation():

@@ -42,7 +42,7 @@ from .linearize import as_linearizer, joint_loop, joint_loop_matrices
 from .points import REST_CONFIGURATION, resolve_times, trajectory_point
 
 __all__ = ["JointMargins", "LoopMargins", "MarginRange", "FIGURES", "gain_margin_kind",
-           "json_number", "loop_margins", "margins_along_trajectory", "disk_margin",
+           "json_number", "CANCELLATION_TOLERANCE", "loop_margins", "margins_along_trajectory", "disk_margin",
            "loop_matches"]
 
 
@@ -149,7 +149,7 @@ class LoopMargins:
     loop: ct.StateSpace = field(repr=False)
 
     def joint_loops(self):
-        """Each joint's loop-at-a-time transfer function, round-off removed."""
+        """Each joint's loop-at-a-time transfer function, round-off and split pairs removed."""
         return [_clean_transfer_function(joint_loop(self.loop, j), name=f"joint {j + 1}")
                 for j in range(JOINTS)]
 
@@ -201,6 +201,37 @@ def _siso_polynomials(a, b, c, d):
     return num, den
 
 
+#: Poles and zeros closer than this, relative to their size, are one exact
+#: pair that the linearisation splits: the loop-at-a-time of a law whose
+#: other joint's loop is closed keeps modes that do not reach its output.
+#: Split by the finite differences (coefficients accurate to about 4e-12)
+#: they land at most 2e-9 apart, relative (measured over every built-in law
+#: at rest and at 50 times along the reference); genuine near pairs, which
+#: the loop has and the margins depend on, lie 7e-7 and more apart.
+CANCELLATION_TOLERANCE = 1e-7
+
+
+def _cancel_pairs(numerator, denominator, scale):
+    """``(zeros, poles, gain)`` with the pairs closer than :data:`CANCELLATION_TOLERANCE` removed.
+
+    Distances are relative to the larger of the pair, and never to less than
+    1e-9 of `scale` (a pair at the origin, exact zeros of both polynomials).
+    """
+    zeros = list(np.roots(numerator))
+    poles = list(np.roots(denominator))
+    kept = []
+    for z in zeros:
+        if poles:
+            distance = np.abs(np.asarray(poles) - z)
+            k = int(np.argmin(distance))
+            size = max(abs(z), abs(poles[k]), 1e-9 * scale)
+            if distance[k] <= CANCELLATION_TOLERANCE * size:
+                del poles[k]
+                continue
+        kept.append(z)
+    return kept, poles, numerator[0] / denominator[0]
+
+
 def _clean_transfer_function(system, name=None):
     """The SISO `system` (a StateSpace, or its ``(a, b, c, d)``) as a clean transfer function.
 
@@ -208,7 +239,12 @@ def _clean_transfer_function(system, name=None):
     exact loop has zeros (``s^2`` becomes ``s^2 + 4e-11 s + 2e-12``), and
     python-control's polynomial method then finds spurious crossings near
     1e-6 rad/s.  Coefficients below the accuracy of the linearisation at the
-    loop's own frequency scale are set to exactly zero.
+    loop's own frequency scale are set to exactly zero, and pole-zero pairs
+    that the linearisation splits from one exact pair
+    (:data:`CANCELLATION_TOLERANCE`) cancelled; nothing else is.  A genuine
+    near pair, such as pid's pole at -15.56047 and zero at -15.56069 at
+    t = 0.25 s, stays: :meth:`control.TransferFunction.minreal` at its
+    default tolerance would cancel it and move the phase margin by 3e-4 deg.
     """
     if isinstance(system, tuple):
         a, b, c, d = system
@@ -218,7 +254,13 @@ def _clean_transfer_function(system, name=None):
     scale = float(np.abs(np.linalg.eigvals(a)).max()) if a.size else 1.0
     scale = scale if scale > 0 else 1.0
     num, den = _siso_polynomials(a, b, c, d)
-    clean = ct.tf(_clean_polynomial(num, scale), _clean_polynomial(den, scale)).minreal()
+    num, den = _clean_polynomial(num, scale), _clean_polynomial(den, scale)
+    if not np.any(num):
+        clean = ct.tf([0.0], [1.0])
+    else:
+        zeros, poles, gain = _cancel_pairs(num, den, scale)
+        clean = ct.tf(np.atleast_1d(gain * np.real(np.poly(zeros))),
+                      np.atleast_1d(np.real(np.poly(poles))))
     return clean if name is None else ct.tf(clean, name=name)
 
 
