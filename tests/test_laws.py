@@ -100,7 +100,12 @@ def test_bad_law_files_are_one_line_errors(tmp_path, spec, message):
     ({"reads": ("q", "e", "eps")}, "reads 'eps' exactly when it has integral_action"),
     ({"reads": ("q", "e"), "integral_action": True}, "reads 'eps' exactly when"),
     ({"torque": 3}, "torque must be a function"),
-    ({"name": ""}, "non-empty string"),
+    ({"name": ""}, "plain name"),
+    ({"name": "/abs/dir/ESCAPED"}, "plain name"),
+    ({"name": "bad\nname"}, "plain name"),
+    ({"name": "../../x"}, "plain name"),
+    ({"name": "a/b"}, "plain name"),
+    ({"name": ".hidden"}, "plain name"),
 ])
 def test_malformed_laws_are_rejected(kwargs, message):
     fields = {"name": "x", "torque": half_coriolis, "reads": ("q",)} | kwargs

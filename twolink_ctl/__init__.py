@@ -15,7 +15,8 @@ from ._startup import quiet_interrupts as _quiet_interrupts
 
 _quiet_interrupts()
 
-from .laws import LAWS, SIGNALS_A_LAW_READS, Gains, Law, get_law, load_law, register_law
+from .laws import (LAWS, SIGNALS_A_LAW_READS, Gains, Law, Param, get_law, load_law,
+                   register_law)
 from .trajectories import (TRAJECTORIES, Circle, Quintic, Sinusoid, SinusoidTrajectory,
                            register_trajectory, trajectory_from_dict)
 from .blocks import arm_system, controller_system, integrator_system, trajectory_system
@@ -34,7 +35,7 @@ from .sweeps import SweepResult, sweep
 __version__ = "0.2.0"
 
 __all__ = [
-    "ArmParams", "Circle", "Gains", "LAWS", "Law", "MATLAB_ODE23", "ParameterError",
+    "ArmParams", "Circle", "Gains", "LAWS", "Law", "MATLAB_ODE23", "Param", "ParameterError",
     "Quintic", "SIGNALS_A_LAW_READS", "Scenario", "SimulationError",
     "SimulationResult", "Sinusoid", "SinusoidTrajectory", "TRAJECTORIES",
     "arm_system", "blocks", "closed_loop", "controller_system", "coriolis_matrix",

@@ -5,7 +5,7 @@ block              states                  inputs               outputs
 =================  ======================  ===================  =====================
 ``arm``            ``q``, ``dq``           ``tau``              ``q``, ``dq``
 ``trajectory``     none                    none                 ``q_d, dq_d, ddq_d``
-``controller``     none                    the law's ``reads``  ``tau``
+``controller``     the law's ``states``    the law's ``reads``  ``tau``
 ``integrator``     ``eps``                 ``e``                ``eps``
 ``actuators``      none                    ``tau_cmd``          ``tau``
 =================  ======================  ===================  =====================
@@ -21,7 +21,8 @@ linearisation at other values::
     ct.input_output_response(tc.closed_loop("pid"), T, 0, X0, params={"ki": 100})
 
 Parameter names: the arm ``m1, m2, a1, a2, g``; the controller ``kp, kv,
-ki`` and the arm it believes in as ``model_m1, ..., model_g`` (without
+ki``, the law's own parameters (:attr:`~twolink_ctl.Law.params`, by their
+names) and the arm it believes in as ``model_m1, ..., model_g`` (without
 those, it believes in ``m1, ..., g``: exact model knowledge); the
 trajectory block ``trajectory`` (a trajectory object); the actuators
 ``tau_max``; an integrator with back-calculation ``backcalc_gain``.  The
@@ -40,7 +41,8 @@ import numpy as np
 from .compiled import declare_block, once_per_run
 from .dynamics import ArmParams, forward_dynamics_entries
 from .errors import ParameterError
-from .laws import LAWS, Gains, commanded_torque, get_law
+from .scenario import UNKNOWN_TO_THE_CONTROLLER
+from .laws import LAWS, Gains, commanded_torque, get_law, state_derivative
 from .signals import JOINTS, indexed
 from .trajectories import Sinusoid, reference_entries
 
@@ -51,15 +53,12 @@ __all__ = ["arm_system", "trajectory_system", "controller_system",
 #: The arm parameters a block reads from ``params`` (fields of ArmParams).
 ARM_PARAMETERS = tuple(f.name for f in dataclasses.fields(ArmParams))
 
-#: Arm parameters the controller does not know unless it is told
-#: (``model_payload``, ...): their values it believes without being told.
-UNKNOWN_TO_THE_CONTROLLER = {"payload": 0.0, "viscous": (0.0, 0.0), "coulomb": (0.0, 0.0)}
 _UNKNOWN = UNKNOWN_TO_THE_CONTROLLER
 
 #: Prefix of the controller's own model of the arm in ``params``.
 MODEL_PREFIX = "model_"
 
-_GAINS = tuple(f.name for f in dataclasses.fields(Gains))
+_GAINS = ("kp", "kv", "ki")
 
 #: The torque functions of the built-in laws, which take (2, N) signals too.
 _ENTRYWISE_TORQUES = frozenset(law.torque for law in LAWS.values())
@@ -105,6 +104,18 @@ def _model_from(params):
 
 def _gains_from(params):
     return _gains(tuple(params[name] for name in _GAINS))
+
+
+def _gains_of(law):
+    """``gains_from(params)``: the law's :class:`Gains`, its own parameters included."""
+    if not law.params:
+        return _gains_from
+    names = tuple(law.params)
+
+    def gains_from(params):
+        return _gains(tuple(params[name] for name in _GAINS)
+                      + (tuple((name, params[name]) for name in names),))
+    return gains_from
 
 
 def _hashable(value):
@@ -216,11 +227,13 @@ def _reference_of(params):
 
 
 def controller_system(law, model=None, gains=None, name="controller", output="tau"):
-    """The controller of `law`: a static block, generic over laws.
+    """The controller of `law`: a block generic over laws.
 
     States
     ------
-    none (a law's integral is the separate ``integrator`` block)
+    the law's own (:attr:`~twolink_ctl.Law.states`), ``NAME[0], NAME[1],
+    ...`` in declaration order; none for the built-in laws (a law's
+    integral is the separate ``integrator`` block)
 
     Inputs
     ------
@@ -243,7 +256,8 @@ def controller_system(law, model=None, gains=None, name="controller", output="ta
         block in a diagram (exact knowledge of the arm), and believes in no
         payload and no friction.
     gains : Gains, optional
-        The ``params`` ``kp, kv, ki``; Lewis's 100, 20, 500 by default.
+        The ``params`` ``kp, kv, ki`` and the law's own parameters (by
+        name); Lewis's 100, 20, 500 and the law's defaults if omitted.
     name : str
         Block name, ``"controller"``.
     output : str
@@ -256,18 +270,23 @@ def controller_system(law, model=None, gains=None, name="controller", output="ta
     ['q[0]', 'q[1]', 'e[0]', 'e[1]', 'de[0]', 'de[1]']
     """
     law = get_law(law)
-    gains = Gains() if gains is None else gains
+    gains = law.gains() if gains is None else gains
     params = {name_: getattr(gains, name_) for name_ in _GAINS}
+    params |= law.param_values(dict(gains.params))
     params |= arm_params(ArmParams()) if model is None else model_params(model)
     reads = law.reads
     slices = [slice(JOINTS * i, JOINTS * (i + 1)) for i in range(len(reads))]
+    gains_from = _gains_of(law)
+    inputs = [label for signal in reads for label in indexed(signal)]
+    if law.states:
+        return _stateful_controller(law, inputs, slices, gains_from, name, output, params)
 
     # By identity: a law's torque may be any callable, also an unhashable one.
     entrywise = any(law.torque is torque for torque in _ENTRYWISE_TORQUES)
 
     def torque(t, x, u, params):
         model = once_per_run(params, _model_from)
-        gains = once_per_run(params, _gains_from)
+        gains = once_per_run(params, gains_from)
         signals = {signal: u[where] for signal, where in zip(reads, slices)}
         return commanded_torque(law, model, gains, signals)
 
@@ -275,18 +294,45 @@ def controller_system(law, model=None, gains=None, name="controller", output="ta
         # The built-in laws take the pairs of floats as they are; a law of
         # one's own gets its 2-vectors, and its result is checked.
         model = once_per_run(params, _model_from)
-        gains = once_per_run(params, _gains_from)
+        gains = once_per_run(params, gains_from)
         if entrywise:
             return law.torque({signal: u[where] for signal, where in zip(reads, slices)},
                               model, gains)
         signals = {signal: np.array(u[where]) for signal, where in zip(reads, slices)}
         return commanded_torque(law, model, gains, signals).tolist()
 
-    inputs = [label for signal in reads for label in indexed(signal)]
     # The built-in laws are written on entries: all samples in one call.
     return declare_block(ct.nlsys(None, torque, inputs=inputs, outputs=indexed(output),
                                   name=name, params=params),
                          feedthrough=True, vectorized=entrywise, output_entries=torque_entries)
+
+
+def _stateful_controller(law, inputs, slices, gains_from, name, output, params):
+    """The controller of a law with states: an ``nlsys`` with the law's states.
+
+    Its update is the law's ``derivative``, its output the law's ``torque``,
+    both on the signals it reads and its state as ``{name: entries}``.
+    """
+    reads = law.reads
+    cuts = np.cumsum([0] + list(law.states.values()))
+    where = {state: slice(cuts[i], cuts[i + 1]) for i, state in enumerate(law.states)}
+
+    def arguments(x, u, params):
+        signals = {signal: np.asarray(u[part], dtype=float)
+                   for signal, part in zip(reads, slices)}
+        state = {state: np.asarray(x[part], dtype=float) for state, part in where.items()}
+        return (once_per_run(params, _model_from), once_per_run(params, gains_from),
+                signals, state)
+
+    def update(t, x, u, params):
+        return state_derivative(law, *arguments(x, u, params))
+
+    def torque(t, x, u, params):
+        return commanded_torque(law, *arguments(x, u, params))
+
+    return declare_block(ct.nlsys(update, torque, inputs=inputs, outputs=indexed(output),
+                                  states=law.state_labels, name=name, params=params),
+                         feedthrough=True)
 
 
 def integrator_system(name="integrator", anti_windup=None, backcalc_gain=None):

@@ -38,6 +38,7 @@ from __future__ import annotations
 import control as ct
 
 from .errors import ParameterError
+from .validation import suggest
 
 from .blocks import (arm_params, arm_system, controller_system, integrator_system,
                      model_params, saturation_system, trajectory_system)
@@ -45,7 +46,7 @@ from .laws import LAWS, get_law
 from .scenario import Scenario
 from .signals import JOINTS, indexed
 
-__all__ = ["closed_loop", "blocks", "scenario_params", "unread_outputs",
+__all__ = ["closed_loop", "blocks", "law_blocks", "scenario_params", "unread_outputs",
            "CLOSED_LOOP_OUTPUTS"]
 
 #: Outputs of the closed loop, in order; ``q_d``, ``dq_d`` only when the
@@ -92,12 +93,42 @@ def blocks(law, scenario=None, reference="trajectory"):
     if law.integral_action:
         parts.append(integrator_system(anti_windup=scenario.anti_windup,
                                        backcalc_gain=scenario.backcalc_gain))
-    parts.append(controller_system(law, scenario.model, scenario.gains,
+    parts += law_blocks(law, scenario)
+    _check_reads(law, parts, reference)
+    gains = law.gains(scenario.kp, scenario.kv, scenario.ki, scenario.law_params)
+    parts.append(controller_system(law, scenario.model, gains,
                                    output="tau_cmd" if limited else "tau"))
     if limited:
         parts.append(saturation_system(scenario.tau_max))
     parts.append(arm_system(scenario.arm))
     return parts
+
+
+def law_blocks(law, scenario):
+    """The IO systems `law` brings (:attr:`~twolink_ctl.Law.blocks`), checked."""
+    if law.blocks is None:
+        return []
+    found = list(law.blocks(scenario))
+    for block in found:
+        if not isinstance(block, ct.InputOutputSystem):
+            raise ParameterError(f"law {law.name}: blocks() must return python-control "
+                                 f"IO systems, got {type(block).__name__}",
+                                 field="law.blocks", value=block)
+    return found
+
+
+def _check_reads(law, parts, reference):
+    """A one-line error for a signal the law reads that no block gives."""
+    given = {label.rpartition("[")[0] for part in parts for label in part.output_labels}
+    given |= {"q", "dq"}  # the arm's, added after the controller
+    if reference == "input":
+        given |= {"q_d", "dq_d", "ddq_d"}
+    for signal in law.reads:
+        if signal not in given:
+            raise ParameterError(
+                f"law {law.name} reads {signal!r}, which no block of the diagram gives"
+                f"{suggest(signal, sorted(given))}", field="law.reads", value=signal,
+                allowed=", ".join(sorted(given)))
 
 
 def scenario_params(scenario=None):
@@ -119,7 +150,7 @@ def scenario_params(scenario=None):
         params["tau_max"] = scenario.tau_max
     if scenario.anti_windup == "backcalc":
         params["backcalc_gain"] = scenario.backcalc_gain
-    return params
+    return params | scenario.law_params
 
 
 def _scenario(scenario):
@@ -151,7 +182,9 @@ def closed_loop(law, scenario=None, reference="trajectory"):
     -------
     control.InterconnectedSystem
         Named ``closed_loop[LAW]``.  States: the arm's ``q``, ``dq`` (and
-        the integrator's ``eps`` with integral action), prefixed by block name.
+        the integrator's ``eps`` with integral action, the law's own states
+        ``controller_NAME[i]`` and those of its blocks), prefixed by block
+        name.
         Outputs: ``q, dq, q_d, dq_d, e, de, tau`` (and ``eps``), two
         channels each, named ``q[0]``, ``q[1]``, ...; without ``q_d``,
         ``dq_d`` when ``reference="input"``.

@@ -190,13 +190,18 @@ def check_layout(data, where):
                 keys = file_keys(trajectory_class(table.get("kind", "sinusoid")))
             except ParameterError as err:
                 raise where.locate(err, "trajectory.kind") from None
-        _check_keys(table, keys, section, where, optional=OPTIONAL_KEYS.get(section, ()))
+        # [gains] also holds the law's own parameters, checked against the
+        # law when it runs (Law.param_values).
+        _check_keys(table, keys, section, where, optional=OPTIONAL_KEYS.get(section, ()),
+                    others=str.isidentifier if section == "gains" else None)
 
 
-def _check_keys(table, allowed, section, where, optional=()):
+def _check_keys(table, allowed, section, where, optional=(), others=None):
     label = (lambda key: key) if section is None else (lambda key: f"{section}.{key}")
+    missing = [key for key in allowed if key not in table and key not in optional]
     for key in table:
-        if key not in allowed:
+        # Another key is taken only where it is not a misspelt missing one.
+        if key not in allowed and not (others and others(key) and not suggest(key, missing)):
             kind = "section" if section is None else "key"
             shown = f"[{key}]" if section is None else label(key)
             raise where.error(

@@ -24,6 +24,7 @@ the same fields (:mod:`twolink_ctl.modelfile` reads and writes them);
     kp = 100.0            # 1/s^2
     kv = 20.0             # 1/s
     ki = 500.0            # 1/s^3 (laws with integral action)
+    # lam = 5.0           # a law's own parameter, by its name (Law.params)
 
     [initial_state]
     q = [0.1, 0.0]        # rad
@@ -53,16 +54,19 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from . import modelfile
-from .blocks import UNKNOWN_TO_THE_CONTROLLER
 from .dynamics import ARM_FIELDS, ArmParams
 from .errors import ParameterError
 from .laws import Gains
 from .trajectories import Sinusoid, is_trajectory, trajectory_from_dict
-from .validation import bounded_number, finite_vector, suggest, whole_number
+from .validation import bounded_number, finite_number, finite_vector, suggest, whole_number
 
 __all__ = ["Scenario", "SOLVER_METHODS", "DEFAULT_METHOD", "DEFAULT_RTOL",
            "DEFAULT_ATOL", "MATLAB_ODE23", "STATE_LIMIT", "MAX_SAMPLES",
            "MAX_STEPS", "TF_RANGE", "RTOL_RANGE", "ATOL_RANGE"]
+
+#: Arm parameters the controller does not know unless it is told
+#: (``model_payload``, ...): their values it believes without being told.
+UNKNOWN_TO_THE_CONTROLLER = {"payload": 0.0, "viscous": (0.0, 0.0), "coulomb": (0.0, 0.0)}
 
 #: Methods of :func:`scipy.integrate.solve_ivp` accepted as ``method``.
 SOLVER_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
@@ -161,6 +165,11 @@ class Scenario:
     backcalc_gain : float
         Back-calculation gain ``Kb`` [rad/(N m)], in [1e-6, 1e3]; 0.1 by
         default.
+    law_params : dict
+        Values of a law's own parameters (:attr:`~twolink_ctl.Law.params`),
+        ``{name: number}``; those left out take the law's defaults.  They are
+        checked against the law when it runs (a name it does not declare, a
+        value out of its range), and written in ``[gains]``.
 
     Examples
     --------
@@ -187,6 +196,7 @@ class Scenario:
     tau_max: tuple | None = None
     anti_windup: str | None = None
     backcalc_gain: float = BACKCALC_GAIN
+    law_params: dict = field(default_factory=dict, hash=False)
 
     def __post_init__(self):
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
@@ -238,6 +248,12 @@ class Scenario:
                                      value=self.anti_windup)
         set_("backcalc_gain", bounded_number("backcalc_gain", self.backcalc_gain,
                                              1e-6, 1e3, "rad/(N m)"))
+        if not hasattr(self.law_params, "items"):
+            raise ParameterError(f"law_params must map parameter names to numbers, got "
+                                 f"{type(self.law_params).__name__}", field="law_params",
+                                 value=self.law_params)
+        set_("law_params", {_law_param_name(name): finite_number(name, value)
+                            for name, value in self.law_params.items()})
 
     # -- derived values ----------------------------------------------------
 
@@ -284,14 +300,16 @@ class Scenario:
 
     # -- changing ----------------------------------------------------------
 
-    def replace(self, **overrides):
+    def replace(self, law=None, **overrides):
         """Return a copy with some fields replaced (and checked).
 
         Keys are field names (``kp=``, ``ki=``, ``tf=``, ``x0=``,
         ``method=``, ``trajectory=``, ``arm=``, ...), or an arm parameter by
         name: ``m2=1.5`` changes the real arm, ``model_m2=1.5`` the arm the
-        controller believes in (starting from the real one).  An unknown key
-        raises :class:`~twolink_ctl.ParameterError` with a suggestion.
+        controller believes in (starting from the real one).  Given a `law`
+        (a :class:`~twolink_ctl.Law`), its own parameters are keys too
+        (``lam=3.0``), added to :attr:`law_params`.  An unknown key raises
+        :class:`~twolink_ctl.ParameterError` with a suggestion.
 
         Examples
         --------
@@ -302,7 +320,13 @@ class Scenario:
         """
         names = [f.name for f in dataclasses.fields(self)]
         model_names = [f"model_{name}" for name in ARM_FIELDS]
-        allowed = names + list(ARM_FIELDS) + model_names
+        own = [] if law is None else list(law.params)
+        allowed = names + list(ARM_FIELDS) + model_names + own
+        if own and any(key in own for key in overrides):
+            values = {key: overrides.pop(key) for key in own if key in overrides}
+            law.param_values(values)  # the law's own checks: its ranges
+            overrides["law_params"] = {**overrides.get("law_params", self.law_params),
+                                       **values}
         for key in overrides:
             if key not in allowed:
                 raise ParameterError(
@@ -333,7 +357,7 @@ class Scenario:
         if self.model is not None or complete:
             data["model"] = self.controller_model.to_dict()
         data["trajectory"] = self.trajectory.to_dict()
-        data["gains"] = {"kp": self.kp, "kv": self.kv, "ki": self.ki}
+        data["gains"] = {"kp": self.kp, "kv": self.kv, "ki": self.ki, **self.law_params}
         data["initial_state"] = {"q": list(self.x0[:2]), "dq": list(self.x0[2:])}
         data["simulation"] = {"tf": self.tf, "samples": self.samples,
                               "method": self.method, "rtol": self.rtol,
@@ -398,8 +422,10 @@ class Scenario:
             trajectory = where.build(lambda **table: trajectory_from_dict(table),
                                      data["trajectory"], "trajectory")
             gains, simulation = data["gains"], data["simulation"]
+            law_params = {key: value for key, value in gains.items()
+                          if key not in ("kp", "kv", "ki")}
             return cls(arm=arm, model=model, trajectory=trajectory,
-                       kp=gains["kp"], kv=gains["kv"], ki=gains["ki"],
+                       kp=gains["kp"], kv=gains["kv"], ki=gains["ki"], law_params=law_params,
                        x0=modelfile.initial_state(data["initial_state"]),
                        **simulation, **data.get("actuators", {}))
         except ParameterError as err:
@@ -426,6 +452,13 @@ class Scenario:
         """
         data, text = modelfile.read_file(path)
         return cls.from_dict(data, source=str(path), text=text)
+
+
+def _law_param_name(name):
+    if not isinstance(name, str) or not name.isidentifier() or name in GAIN_RANGES:
+        raise ParameterError(f"a law parameter's name is an identifier other than kp, kv "
+                             f"and ki, got {name!r}", field="law_params", value=name)
+    return name
 
 
 def _partial_arm(base):

@@ -19,7 +19,7 @@ from .diagram import closed_loop, scenario_params
 from .dynamics import tool_position
 from .errors import ParameterError, SimulationError
 from .files import atomic_writer
-from .laws import Law, get_law
+from .laws import Law, get_law, initial_law_state
 from .scenario import STATE_LIMIT, Scenario
 from .trajectories import reference_entries
 
@@ -78,23 +78,23 @@ class SimulationResult:
         (``scenario.tau_max``) only; ``tau`` is then the limited torque.
     eps : ndarray or None
         Integral of the error [rad s], for laws with integral action.
+    states : dict
+        The controller's own states (a law's :attr:`~twolink_ctl.Law.states`)
+        and those of the blocks a law brings, ``{name: ndarray (n, N)}``;
+        empty for the built-in laws.
     status : {"ok", "diverged", "stopped"}
         How the run ended: it reached ``tf``; it was stopped because the
-        loop went unstable; or it used up its budget of right-hand-side
-        calls (``scenario.max_steps``).  The arrays end where it stopped.
-    stop_reason : str or None
+        loop went unstable (a state left ``|x| <= DIVERGENCE_LIMIT``, a
+        tracking error grew by more than ``DIVERGENCE_ERROR_GROWTH``, half
+        a turn, beyond what the run explains, or a value became non-finite:
+        see :func:`divergence_bounds`); or it used up its budget of
+        right-hand-side calls (``scenario.max_steps``).  The arrays end
+        where it stopped.
+    reason : str or None
         Why it did not reach ``tf``, in words.
-    diverged : bool
-        True if the run was stopped because the loop went unstable: a state
-        left ``|x| <= DIVERGENCE_LIMIT``, a tracking error grew by more than
-        ``DIVERGENCE_ERROR_GROWTH`` (half a turn) beyond what the run
-        explains, or a value became non-finite (see
-        :func:`divergence_bounds`).
-    diverged_at : float or None
-        Time [s] at which the bound was crossed (the arrays end at the last
-        sample before it).
-    divergence_reason : str or None
-        Why the run was declared diverged, in words (None unless diverged).
+    stopped_at : float or None
+        Time [s] at which it stopped (a bound was crossed, the budget ran
+        out); the arrays end at the last sample before it.
     nfev : int or None
         Number of right-hand side evaluations of the closed loop.
     wall_time : float
@@ -114,13 +114,33 @@ class SimulationResult:
     tau: np.ndarray = field(repr=False)
     eps: np.ndarray | None = field(repr=False)
     tau_cmd: np.ndarray | None = field(default=None, repr=False)
-    diverged: bool = False
-    diverged_at: float | None = None
-    divergence_reason: str | None = None
+    states: dict = field(default_factory=dict, repr=False)
+    status: str = "ok"
+    reason: str | None = None
+    stopped_at: float | None = None
     nfev: int | None = None
     wall_time: float = 0.0
-    status: str = "ok"
-    stop_reason: str | None = None
+
+    # Derived, under the names users' scripts and the sweep's columns know.
+    @property
+    def diverged(self):
+        """True if the run was stopped because the loop went unstable."""
+        return self.status == "diverged"
+
+    @property
+    def diverged_at(self):
+        """:attr:`stopped_at` of a diverged run, else None."""
+        return self.stopped_at if self.diverged else None
+
+    @property
+    def divergence_reason(self):
+        """:attr:`reason` of a diverged run, else None."""
+        return self.reason if self.diverged else None
+
+    @property
+    def stop_reason(self):
+        """:attr:`reason`, under its earlier name."""
+        return self.reason
 
     @property
     def tool(self):
@@ -138,12 +158,12 @@ class SimulationResult:
         for name, signal in (("q", self.q), ("dq", self.dq),
                              ("q{}d", self.q_desired), ("e", self.e),
                              ("tau", self.tau), ("tau{}_cmd", self.tau_cmd),
-                             ("eps", self.eps)):
+                             ("eps", self.eps), *self.states.items()):
             if signal is None:
                 continue
-            for joint in range(2):
-                label = name.format(joint + 1) if "{}" in name else f"{name}{joint + 1}"
-                data[label] = signal[joint]
+            for row in range(len(signal)):
+                label = name.format(row + 1) if "{}" in name else f"{name}{row + 1}"
+                data[label] = signal[row]
         return data
 
     def to_csv(self, path):
@@ -151,7 +171,8 @@ class SimulationResult:
 
         Header ``t,q1,q2,dq1,dq2,q1d,q2d,e1,e2,tau1,tau2``; with a torque
         limit ``tau1_cmd,tau2_cmd`` follow (``tau`` is the applied torque),
-        and laws with integral action add ``eps1,eps2``.  The file is
+        laws with integral action add ``eps1,eps2``, and a law's own states
+        ``NAME1, NAME2, ...`` (``theta_hat1,theta_hat2``).  The file is
         written to a temporary name and renamed into place, so a failure
         never leaves a truncated file.
         """
@@ -203,10 +224,15 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
         A closed loop of `law` built before (:func:`~twolink_ctl.closed_loop`),
         run again with this scenario's numbers as its ``params``: one diagram
         serves many runs, as in :func:`~twolink_ctl.sweep`.  Only numbers
-        travel as params: it must have the blocks this scenario needs.
+        travel as params: it must have the blocks this scenario needs and
+        give the outputs a result reads (``q, dq, q_d, dq_d, e, de, tau``).
+        States other than the arm's, the integrator's and the law's start
+        at zero, unless ``x0`` gives the whole initial state (one entry per
+        state of `system`).
     **overrides
         Scenario fields to change for this run, e.g. ``ki=100``, ``tf=5``,
-        ``m2=1.5``, or ``**tc.MATLAB_ODE23`` (the original's solver).
+        ``m2=1.5``, or ``**tc.MATLAB_ODE23`` (the original's solver); and
+        the law's own parameters by name (``lam=3.0``).
 
     Returns
     -------
@@ -235,16 +261,25 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
         raise ParameterError(f"scenario must be a Scenario, got {type(scenario).__name__} "
                              "(give changes as keywords: simulate(law, ki=100))",
                              field="scenario", value=scenario)
+    whole_x0 = None
+    if system is not None and np.size(overrides.get("x0", ())) == system.nstates != 4:
+        whole_x0 = np.asarray(overrides.pop("x0"), dtype=float)
+        overrides["x0"] = tuple(whole_x0[_arm_rows(system)])
     if overrides:
-        scenario = scenario.replace(**overrides)
+        scenario = scenario.replace(law=law, **overrides)
+    law.param_values(scenario.law_params)  # names the law declares, in range
     if progress is not None and not callable(progress):
         raise ParameterError("progress must be a function progress(t, tf)",
                              field="progress", value=progress)
-    compiled = _compiled_loop(law, scenario) if system is None else compile_system(system)
+    if system is None:
+        compiled = _compiled_loop(law, scenario)
+    else:
+        _check_outputs(system)
+        compiled = compile_system(system)
     system = compiled.system
     timepts = np.linspace(0.0, scenario.tf, scenario.samples)
     bounds = _Bounds(system, scenario, timepts)
-    x0 = initial_state(system, scenario)
+    x0 = initial_state(system, scenario, law) if whole_x0 is None else whole_x0
 
     start = time.perf_counter()
     # First without a solver event, the right-hand side guarded: a run that
@@ -264,7 +299,22 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
             f"law {law.name}: the solver ({scenario.method}) failed at "
             f"t = {response.time[-1]:.6g} s: {response.message}")
     return _result(law, scenario, response, _stop(response, timepts, watch),
-                   guard.calls, wall_time)
+                   guard.calls, wall_time, system)
+
+
+#: The outputs a diagram must give for a :class:`SimulationResult`.
+RESULT_OUTPUTS = ("q", "dq", "q_d", "dq_d", "e", "de", "tau")
+
+
+def _check_outputs(system):
+    labels = set(system.output_labels)
+    missing = [f"{base}[{joint}]" for base in RESULT_OUTPUTS for joint in range(2)
+               if f"{base}[{joint}]" not in labels]
+    if missing:
+        raise ParameterError(
+            f"system {system.name} does not give the outputs a run reads: "
+            f"{', '.join(missing)} (name them in interconnect's outlist and outputs)",
+            field="system", value=system.name, allowed=", ".join(RESULT_OUTPUTS))
 
 
 def _scipy_before(major, minor):
@@ -307,10 +357,14 @@ def _integrate(compiled, law, scenario, timepts, x0, counter, events):
                 ignore_errors=True, solve_ivp_kwargs=kwargs)
         except _NearBound:
             return None
+        except ParameterError:
+            raise
         except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as err:
             raise SimulationError(
                 f"law {law.name}: "
                 + _failure(compiled.system, scenario, x0, kwargs, err)) from None
+        except Exception as err:  # a law's own code: a KeyError, a TypeError, ...
+            raise SimulationError(f"law {law.name}: {_where(err)}") from None
 
 
 #: Compiled closed loops kept per thread, by law and the scenario's structure.
@@ -343,16 +397,50 @@ def _compiled_loop(law, scenario):
     return compiled
 
 
-def initial_state(system, scenario):
+_ARM_STATES = ("arm_q[0]", "arm_q[1]", "arm_dq[0]", "arm_dq[1]")
+
+
+def _arm_rows(system):
+    return [system.state_labels.index(name) for name in _ARM_STATES]
+
+
+def initial_state(system, scenario, law=None):
     """The closed loop's initial state vector, from ``scenario.x0``.
 
-    The arm starts at ``x0``; an integrator at zero.
+    The arm starts at ``x0``; an integrator at zero; the states of a law
+    with states (``controller_NAME[i]``) and of the blocks it brings
+    (``BLOCK_...``) where its ``initial`` puts them, from the law's reads at
+    t = 0 (:func:`initial_signals`), else at zero.
     """
     x0 = np.zeros(system.nstates)
-    names = ("arm_q[0]", "arm_q[1]", "arm_dq[0]", "arm_dq[1]")
-    for name, value in zip(names, scenario.x0):
-        x0[system.state_labels.index(name)] = value
+    x0[_arm_rows(system)] = scenario.x0
+    if law is None or law.initial is None:
+        return x0
+    model = scenario.controller_model
+    gains = law.gains(scenario.kp, scenario.kv, scenario.ki, scenario.law_params)
+    signals = initial_signals(scenario)
+    values = initial_law_state(law, model, gains,
+                               {name: signals[name] for name in law.reads if name in signals})
+    labels = system.state_labels
+    for name, value in values.items():
+        prefix = f"controller_{name}[" if name in law.states else f"{name}_"
+        rows = [i for i, label in enumerate(labels) if label.startswith(prefix)]
+        if len(rows) != np.size(value):
+            raise ParameterError(f"law {law.name}: initial() gives {np.size(value)} values "
+                                 f"for {name!r}, which has {len(rows)} states",
+                                 field="law.initial", value=name)
+        x0[rows] = np.reshape(value, -1)
     return x0
+
+
+def initial_signals(scenario):
+    """The signals at t = 0, ``{name: 2-vector}``: the arm's state, the
+    reference and the errors; the integral of the error is zero."""
+    q_d, dq_d, ddq_d = (np.asarray(v, dtype=float) for v in scenario.trajectory.desired(0.0))
+    x0 = np.asarray(scenario.x0, dtype=float)
+    q, dq = x0[:2], x0[2:]
+    return {"q": q, "dq": dq, "q_d": q_d, "dq_d": dq_d, "ddq_d": ddq_d,
+            "e": q_d - q, "de": dq_d - dq, "eps": np.zeros(2)}
 
 
 def _failure(system, scenario, x0, kwargs, err):
@@ -374,6 +462,17 @@ def _failure(system, scenario, x0, kwargs, err):
     except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as again:
         err = again
     return f"the computation failed: {type(err).__name__}: {err}"
+
+
+def _where(err):
+    """``TypeError: message (file.py:12)``: an error and the last place in a
+    user's file (outside this package) it passed through."""
+    import traceback
+    frames = [frame for frame in traceback.extract_tb(err.__traceback__)
+              if "twolink_ctl" not in frame.filename and "/control/" not in frame.filename
+              and "/scipy/" not in frame.filename and "/numpy/" not in frame.filename]
+    place = f" ({frames[-1].filename}:{frames[-1].lineno})" if frames else ""
+    return f"{type(err).__name__}: {err}{place}"
 
 
 def divergence_bounds(scenario, timepts=None):
@@ -562,9 +661,8 @@ def _stop(response, timepts, watch):
     return "ok", None, None, keep
 
 
-def _result(law, scenario, response, stop, nfev, wall_time):
+def _result(law, scenario, response, stop, nfev, wall_time, system):
     status, stopped_at, reason, keep = stop
-    diverged = status == "diverged"
     t = np.asarray(response.time)[:keep]
     outputs = response.outputs[:, :keep]
     labels = list(response.output_labels)
@@ -579,7 +677,21 @@ def _result(law, scenario, response, stop, nfev, wall_time):
         law=law, scenario=scenario, response=response, t=t,
         q=signal("q"), dq=signal("dq"), q_desired=signal("q_d"),
         dq_desired=signal("dq_d"), e=signal("e"), de=signal("de"),
-        tau=signal("tau"), eps=signal("eps"), tau_cmd=signal("tau_cmd"), diverged=diverged,
-        diverged_at=float(stopped_at) if diverged else None,
-        divergence_reason=reason if diverged else None, nfev=nfev,
-        wall_time=wall_time, status=status, stop_reason=reason)
+        tau=signal("tau"), eps=signal("eps"), tau_cmd=signal("tau_cmd"),
+        states=_own_states(law, system, response, keep), status=status, reason=reason,
+        stopped_at=None if stopped_at is None else float(stopped_at), nfev=nfev,
+        wall_time=wall_time)
+
+
+def _own_states(law, system, response, keep):
+    """``{name: (n, N) array}`` of the law's own states and its blocks' states."""
+    labels = list(response.state_labels)
+    found = {}
+    for name in law.states:
+        rows = [i for i, label in enumerate(labels) if label.startswith(f"controller_{name}[")]
+        found[name] = np.asarray(response.states[rows, :keep])
+    for block in system.syslist:
+        if block.nstates and block.name not in ("arm", "integrator", "controller"):
+            rows = [labels.index(f"{block.name}_{label}") for label in block.state_labels]
+            found[block.name] = np.asarray(response.states[rows, :keep])
+    return found
