@@ -194,6 +194,7 @@ def analysis_report():
 def analysis_tables(scenario, results):
     """The poles and margins of each law as Markdown tables, by :mod:`twolink_ctl.report`."""
     from twolink_ctl import report
+    from twolink_ctl.analysis.ki_limit import KI_LIMIT_METHOD
 
     poles = report.table(
         ["law", "poles at rest, q = (0, 0) [1/s]", "worst Re along the reference [1/s]",
@@ -211,8 +212,10 @@ def analysis_tables(scenario, results):
         if r.law.integral_action:
             parts += ["", f"**The $K_i$ limit of `{law}`**: Routh–Hurwitz "
                       f"$K_p K_v$ = {report.format_number(r.ki_limit_routh_hurwitz)}, "
-                      f"the linearised diagram (bisection) "
-                      f"{r.ki_limit_linearized:.6f}; the lower gain margin at rest is "
+                      f"the linearised diagram ({KI_LIMIT_METHOD}) "
+                      f"{report.format_number(r.ki_limit_linearized, 10)} (relative difference "
+                      f"{report.format_relative_difference(r.ki_limit_linearized / r.ki_limit_routh_hurwitz - 1)}); "
+                      f"the lower gain margin at rest is "
                       f"$K_i/(K_p K_v)$ = {report.format_number(scenario.ki / r.ki_limit_routh_hurwitz)}."]
     return "\n".join(parts) + "\n"
 
@@ -220,7 +223,8 @@ def analysis_tables(scenario, results):
 def analysis_numbers(scenario, results):
     """The numbers the analysis page's prose quotes."""
     import twolink_ctl as tc
-    from twolink_ctl import analysis
+    from twolink_ctl import analysis, report
+    from twolink_ctl.analysis.ki_limit import KI_LIMIT_METHOD
 
     numbers = {}
     ct_joint = results["ct"].margins.joints[0]
@@ -252,7 +256,8 @@ def analysis_numbers(scenario, results):
     ct_poles = results["ct"].trajectory
     numbers["analysis.ct_frozen_spread"] = \
         f"{np.abs(np.concatenate(ct_poles.poles) + scenario.kv / 2).max():.0e}"
-    numbers["analysis.ki_limit"] = f"{pid.ki_limit_linearized:.6f}"
+    numbers["analysis.ki_limit"] = report.format_number(pid.ki_limit_linearized, 10)
+    numbers["analysis.ki_limit_method"] = KI_LIMIT_METHOD
     # Above the horizontal, gravity's stiffness dG/dq is negative: the arm
     # alone, M s^2 + dG/dq, has real poles in the right half-plane.
     tilted_q = np.array([0.3, 0.0])

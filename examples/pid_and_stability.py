@@ -30,7 +30,7 @@ from scipy.signal import find_peaks
 import _common
 import twolink_ctl as tc
 from _common import pair
-from twolink_ctl import analysis
+from twolink_ctl import analysis, report
 
 args = _common.arguments(__doc__, "pid_and_stability")
 record = _common.record
@@ -49,7 +49,7 @@ record(args, "sqrt_kp", np.sqrt(kp), "g")
 
 # 2. Linearisation of the real diagram.  At rest (arm horizontal, constant
 #    reference) the linearised poles are the roots of the polynomial, twice
-#    (one set per joint); bisection finds where the worst one crosses zero.
+#    (one set per joint); Brent's method finds where the worst one crosses zero.
 rest = analysis.rest_analysis("pid", scenario)
 cubic = np.roots([1.0, kv, kp, ki])
 
@@ -68,8 +68,9 @@ record(args, "slow_damping", -slow.real / abs(slow), ".2f")
 print(f"roots of s^3 + Kv s^2 + Kp s + Ki: {poles_text(cubic)} 1/s")
 linearized = analysis.ki_limit_linearized(scenario)
 print(f"2. linearisation: worst real part crosses zero at Ki = "
-      f"{record(args, 'linearized', linearized, '.6f')} 1/s^3")
-print(f"   relative difference from Kp Kv: {abs(linearized - limit) / limit:.1e}")
+      f"{record(args, 'linearized', linearized, '.10g')} 1/s^3")
+print(f"   relative difference from Kp Kv: "
+      f"{report.format_relative_difference(linearized / limit - 1)}")
 along = analysis.frozen_time_analysis("pid", scenario)
 print(f"   along the trajectory, {along.times.size} frozen times: worst real part "
       f"{along.max_real_part:.4f} 1/s,\n   verdict: {along.verdict}")

@@ -404,6 +404,15 @@ def test_json_has_exactly_the_keys_and_no_bare_infinity(pid_report):
     assert data["ki_limit_linearized"] == pytest.approx(2000.0, rel=1e-7)
 
 
+def test_frozen_times_are_written_without_float_noise():
+    """1.4, not 1.4000000000000001: the times are the decimals the spacing means."""
+    for count in (8, 50, 51, 101):
+        times = analysis.frozen_times(count=count)
+        text = json.dumps(times.tolist())
+        assert "00000000" not in text and "99999999" not in text, text
+        np.testing.assert_allclose(times, np.arange(count) * times[1], atol=1e-11)
+
+
 def test_json_writes_infinite_margins_as_the_string_inf():
     result = analysis.analyze("ct", times=3)
     text = json.dumps(result.to_json_dict(), allow_nan=False)

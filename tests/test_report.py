@@ -92,8 +92,34 @@ def test_terminal_report_prints_only_the_gains_a_law_uses(results):
 def test_terminal_report_of_pid(results):
     text = report.terminal_report(results["pid"])
     assert "joint 1    0.25 (lower)" in text
-    assert "Routh-Hurwitz Kp Kv = 2000; linearised diagram 2000 (relative difference" in text
+    assert ("Routh-Hurwitz Kp Kv = 2000; linearised diagram (Brent's method) 2000 "
+            "(relative difference below 1e-1") in text
     assert text.splitlines()[-1].startswith("  verdict: law pid: stable")
+
+
+def test_the_ki_limit_is_one_number_found_one_way_everywhere(results):
+    """The terminal, the Markdown report and the figure name one method and one
+    figure for the limit, and a round-off difference as the bound it shares."""
+    from twolink_ctl.analysis.ki_limit import KI_LIMIT_METHOD
+    from twolink_ctl.plotting.analysis import ki_sweep_figure
+
+    assert report.format_relative_difference(6.4e-12) == "below 1e-11"
+    assert report.format_relative_difference(6.6e-12) == "below 1e-11"
+    pid = results["pid"]
+    markdown = pid.to_markdown()
+    assert KI_LIMIT_METHOD in markdown and "bisection" not in markdown
+    assert "| 2000 | below 1e-1" in markdown and "2000.0000" not in markdown
+    fig = ki_sweep_figure(pid)
+    labels = [line.get_label() for ax in fig.axes for line in ax.get_lines()]
+    assert f"{KI_LIMIT_METHOD} on the linearisation: Ki = 2000" in labels
+
+
+def test_a_phase_crossover_at_zero_frequency_is_explained():
+    law = tc.laws.load_law("examples/my_law.py:pd_feedforward")
+    text = report.terminal_report(analysis.analyze(law, times=6))
+    assert "0 to 0" in text
+    assert "wpc = 0:" in text and "static and lower" in text
+    assert "wpc = 0:" not in report.terminal_report(analysis.analyze("pid", times=6))
 
 
 # -- JSON ----------------------------------------------------------------------------------

@@ -33,8 +33,13 @@ from .linearize import as_linearizer
 from .points import REST_CONFIGURATION
 from .poles import rest_dynamics
 
-__all__ = ["ki_limit_routh_hurwitz", "routh_hurwitz_limit", "ki_limit_linearized",
+__all__ = ["KI_LIMIT_METHOD", "ki_limit_routh_hurwitz", "routh_hurwitz_limit", "ki_limit_linearized",
            "KiSweep", "ki_sweep", "SimulationCheck", "simulation_check"]
+
+
+#: How :func:`ki_limit_linearized` finds the limit, as the reports, the
+#: figures and the docs name it.
+KI_LIMIT_METHOD = "Brent's method"
 
 
 def ki_limit_routh_hurwitz(kp, kv):
@@ -76,7 +81,7 @@ def routh_hurwitz_limit(law="pid", scenario=None, at=REST_CONFIGURATION):
     -------
     float
         The limit [1/s^3], or NaN where the rest dynamics are not one cubic
-        per joint (the bisection of :func:`ki_limit_linearized` still applies).
+        per joint (the root finding of :func:`ki_limit_linearized` still applies).
 
     Examples
     --------

@@ -103,18 +103,23 @@ def frozen_times(scenario=None, count=DEFAULT_TIMES):
     """`count` evenly spaced times [s] over the reference's horizon.
 
     A periodic reference is sampled over one cycle ``[0, horizon)`` (its end
-    is its start); any other over ``[0, horizon]``, its end included.
+    is its start); any other over ``[0, horizon]``, its end included.  Each
+    time is the 12-digit decimal nearest the even spacing, so that the
+    35th of 50 over 2 s is 1.4 and not ``1.4000000000000001``.
 
     Examples
     --------
     >>> frozen_times(count=4).tolist()
     [0.0, 0.5, 1.0, 1.5]
+    >>> frozen_times(count=50).tolist()[35]
+    1.4
     """
     scenario = Scenario() if scenario is None else scenario
     count = whole_number("times", count, 1)
     trajectory = scenario.trajectory
-    return np.linspace(0.0, trajectory.horizon, count,
-                       endpoint=trajectory.cycle_time is None and count > 1)
+    spaced = np.linspace(0.0, trajectory.horizon, count,
+                         endpoint=trajectory.cycle_time is None and count > 1)
+    return np.array([float(f"{t:.12g}") for t in spaced])
 
 
 def resolve_times(scenario, times):

@@ -28,6 +28,8 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
+from ..analysis.ki_limit import KI_LIMIT_METHOD
+from ..report.text import format_number
 from .layout import figure_legend_below
 from .style import (JOINT_STYLES, checked_figure_names, log_axis, new_figure, save_figure,
                     scenario_note, set_suptitle, styled, wrap_list)
@@ -395,7 +397,8 @@ def ki_sweep_figure(analysis):
                label=f"Routh-Hurwitz limit Kp Kv = {analysis.ki_limit_routh_hurwitz:g}")
     ax.plot([analysis.ki_limit_linearized], [0.0], marker="D", color="#c0392b",
             linestyle="none",
-            label=f"bisection on the linearisation: Ki = {analysis.ki_limit_linearized:.6g}")
+            label=f"{KI_LIMIT_METHOD} on the linearisation: "
+                  f"Ki = {format_number(analysis.ki_limit_linearized, 10)}")
     ax.axvline(analysis.scenario.ki, color="0.4", linestyle=":",
                label=f"this scenario's Ki = {analysis.scenario.ki:g}")
     for check in analysis.simulation_checks:

@@ -15,9 +15,11 @@ import math
 
 import numpy as np
 
+from ..analysis.ki_limit import KI_LIMIT_METHOD
 from ..analysis.poles import damping_ratios
 from ..signals import JOINTS
-from .text import (disk_margin_text, format_matrix, format_number, format_poles, gains_text,
+from .text import (disk_margin_text, format_matrix, format_number, format_poles,
+                   format_relative_difference, gains_text,
                    gain_margin_range_text, margin_range_table, margin_table, pole_groups,
                    pole_text, table)
 
@@ -377,8 +379,8 @@ def _ki_section(analysis):
         rh_row = [f"Routh-Hurwitz on {method}",
                   f"{'Kp Kv' if textbook else 'd k / c'} = {format_number(rh)}", ""]
         limit, name = rh, "the Routh-Hurwitz limit"
-    difference = format_number(abs(lin - rh) / rh, 2) if math.isfinite(rh) else ""
-    rows = [rh_row, ["linearised diagram at rest, Brent's method on the worst real part",
+    difference = format_relative_difference((lin - rh) / rh) if math.isfinite(rh) else ""
+    rows = [rh_row, [f"linearised diagram at rest, {KI_LIMIT_METHOD} on the worst real part",
                      format_number(lin, 10), difference]]
     for check in analysis.simulation_checks:
         rows.append([f"simulation, Ki = {format_number(check.factor)} x limit = "

@@ -8,9 +8,11 @@ Markdown report.
 from __future__ import annotations
 
 import math
+import textwrap
 
-from .text import (disk_margin_text, format_number, format_poles, gains_text,
-                   margin_range_table, margin_table)
+from ..analysis.ki_limit import KI_LIMIT_METHOD
+from .text import (disk_margin_text, format_number, format_poles, format_relative_difference,
+                   gains_text, margin_range_table, margin_table, static_margin_note)
 
 __all__ = ["terminal_report"]
 
@@ -25,10 +27,11 @@ def _ki_lines(analysis):
     if math.isfinite(rh):
         name = "Kp Kv" if textbook else "d k / c"
         first = (f"Routh-Hurwitz {name} = {format_number(rh)}; linearised diagram "
-                 f"{format_number(lin, 10)} (relative difference "
-                 f"{format_number(abs(lin - rh) / rh, 2)})")
+                 f"({KI_LIMIT_METHOD}) {format_number(lin, 10)} (relative difference "
+                 f"{format_relative_difference((lin - rh) / rh)})")
     else:
-        first = (f"linearised diagram {format_number(lin, 10)} (Routh-Hurwitz does not "
+        first = (f"linearised diagram ({KI_LIMIT_METHOD}) {format_number(lin, 10)} "
+                 "(Routh-Hurwitz does not "
                  "apply: the rest dynamics are not one cubic per joint)")
     lines = [f"  Ki limit: {first}"]
     limit_name = "Kp Kv" if textbook else "the limit"
@@ -77,6 +80,9 @@ def terminal_report(analysis):
               "frozen times):",
               _indented(margin_range_table(ranges, "terminal")),
               f"    disk margin alpha {_range(ranges, 'disk_margin')}"]
+    note = static_margin_note(ranges)
+    if note:
+        lines.append(_indented(textwrap.fill(note, 92)))
     if law.integral_action:
         lines += _ki_lines(analysis)
     lines.append(f"  verdict: {analysis.verdict}")

@@ -21,9 +21,9 @@ import math
 
 import numpy as np
 
-__all__ = ["FLAVOURS", "format_number", "format_poles", "format_matrix", "gains_text",
+__all__ = ["FLAVOURS", "format_number", "format_relative_difference", "format_poles", "format_matrix", "gains_text",
            "pole_groups", "pole_text", "gain_margin_text", "gain_margin_range_text", "table",
-           "margin_table", "margin_range_table", "disk_margin_text"]
+           "margin_table", "margin_range_table", "static_margin_note", "disk_margin_text"]
 
 #: The flavours of :func:`table`.
 FLAVOURS = ("terminal", "markdown")
@@ -48,6 +48,30 @@ def format_number(value, digits=4):
     if math.isinf(value):
         return "inf" if value > 0 else "-inf"
     return f"{value:.{digits}g}"
+
+
+def format_relative_difference(value):
+    """A relative difference at round-off level as the power of ten it stays below.
+
+    Two computations of one number that agree to round-off differ in the
+    digits round-off decides (6.4e-12 one way, 6.6e-12 another): what they
+    share is the bound.  Above 1e-6 the difference is shown to 2 digits.
+
+    Examples
+    --------
+    >>> format_relative_difference(6.4e-12), format_relative_difference(6.6e-12)
+    ('below 1e-11', 'below 1e-11')
+    >>> format_relative_difference(0.0), format_relative_difference(0.0123)
+    ('0', '0.012')
+    """
+    value = abs(float(value))
+    if math.isnan(value):
+        return "none"
+    if value == 0:
+        return "0"
+    if value >= 1e-6:
+        return format_number(value, 2)
+    return f"below 1e{math.floor(math.log10(value)) + 1:d}"
 
 
 # Poles are shown to the accuracy a double pole has after linearisation
@@ -289,6 +313,31 @@ def margin_range_table(ranges, flavour="terminal"):
             row.append(f"{format_number(low)} to {format_number(high)}")
         rows.append(row)
     return table(_RANGE_HEADERS[flavour], rows, flavour)
+
+
+def static_margin_note(ranges):
+    """What a phase crossover at 0 rad/s means, if the margins along the reference have one.
+
+    Where gravity's stiffness pulls the arm away from the point, the loop
+    broken at the torque is real and negative at zero frequency: a phase
+    crossover at 0 rad/s and a *static* lower gain margin ``1 / |L(0)|``.
+    Returns ``""`` if no frozen time has one.
+
+    Parameters
+    ----------
+    ranges : MarginRange
+    """
+    static = [joint for m in ranges.margins for joint in m.joints
+              if joint.phase_crossover_rad_s == 0 and joint.gain_margin_kind == "lower"]
+    if not static:
+        return ""
+    worst = min(static, key=lambda joint: joint.gain_margin)
+    return (f"wpc = 0: at {len(static)} of the {2 * len(ranges.margins)} joint loops gravity "
+            "pulls the arm away from the point and L(0) is real and negative, so the "
+            "gain margin is static and lower: the loop gain may fall by that factor "
+            f"(down to {format_number(worst.gain_margin)}, "
+            f"{format_number(worst.gain_margin_db)} dB) before the controller no longer "
+            "holds the arm up.")
 
 
 def disk_margin_text(margins, short=False):
