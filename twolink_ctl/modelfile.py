@@ -15,7 +15,9 @@ UTF-8 byte-order mark is accepted.
 from __future__ import annotations
 
 import json
+import os
 import re
+import stat
 from pathlib import Path
 
 from .errors import ParameterError
@@ -80,7 +82,12 @@ def read_text(path):
         raise ParameterError("no model file given (the name is empty)", field="model")
     path = Path(path)
     try:
-        with open(path, "rb") as stream:
+        # Opened without blocking, then checked: a FIFO or a device would
+        # otherwise wait for a writer, or never end.
+        with open(os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)), "rb") as stream:
+            if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
+                raise ParameterError("model file is not a regular file (a FIFO, a device "
+                                     "or a socket)", source=shown)
             data = stream.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise ParameterError("model file not found", source=shown) from None

@@ -19,7 +19,7 @@ import numpy as np
 from ..compiled import compile_system
 from ..diagram import blocks, closed_loop, scenario_params, unread_outputs
 from ..errors import ParameterError
-from ..laws import get_law
+from ..laws import get_law, initial_law_state
 from ..scenario import Scenario
 from ..signals import JOINTS, indexed
 from ..validation import finite_vector, positive_number
@@ -143,9 +143,14 @@ def _central_differences(system, x0, u0, step, params):
 
 
 class _Layout:
-    """Where each signal of an operating point sits in one system's vectors."""
+    """Where each signal of an operating point sits in one system's vectors.
 
-    def __init__(self, system):
+    A law's own states (and those of the blocks it brings) are set where
+    the law's ``initial`` puts them for the point's signals: the state a
+    run started at that point would have.
+    """
+
+    def __init__(self, system, own_state=None):
         states, inputs = list(system.state_labels), list(system.input_labels)
 
         def where(labels, base):
@@ -157,12 +162,17 @@ class _Layout:
         self.eps = where(states, "integrator_eps")
         self.reference = [(where(inputs, name), name) for name in ("q_d", "dq_d", "ddq_d")]
         self.tau = where(inputs, "tau")
+        self.states, self.own_state = states, own_state
 
     def vectors(self, point):
         x0, u0 = np.zeros(self.nstates), np.zeros(self.ninputs)
         x0[self.q], x0[self.dq] = point.q, point.dq
         if self.eps is not None:
             x0[self.eps] = point.eps
+        for name, value in ({} if self.own_state is None else self.own_state(point)).items():
+            rows = [i for i, label in enumerate(self.states)
+                    if label.startswith((f"controller_{name}[", f"{name}_"))]
+            x0[rows] = np.reshape(value, -1)
         for where, name in self.reference:
             if where is not None:
                 u0[where] = getattr(point, name)
@@ -176,6 +186,15 @@ class _Layout:
                                   eps=eps)
 
 
+def point_signals(point):
+    """The signals at `point`, ``{name: 2-vector}``, as a law reads them."""
+    signals = {name: np.asarray(getattr(point, name), dtype=float)
+               for name in ("q", "dq", "q_d", "dq_d", "ddq_d", "eps")}
+    signals["e"] = signals["q_d"] - signals["q"]
+    signals["de"] = signals["dq_d"] - signals["dq"]
+    return signals
+
+
 class _Evaluated:
     """One diagram, and the ``nlsys`` of its compiled evaluation that is linearised.
 
@@ -183,9 +202,9 @@ class _Evaluated:
     equations as python-control does, at a fraction of the cost.
     """
 
-    def __init__(self, diagram):
+    def __init__(self, diagram, own_state=None):
         self.diagram = diagram
-        self.layout = _Layout(diagram)
+        self.layout = _Layout(diagram, own_state)
         self.compiled = compile_system(diagram)
         self.system = self.compiled.nlsys()
 
@@ -246,8 +265,19 @@ class Linearizer:
 
     def _diagram(self, kind):
         if kind not in self._evaluated:
-            self._evaluated[kind] = _Evaluated(self._BUILDERS[kind](self.law, self.scenario))
+            own = self.own_state if self.law.initial is not None else None
+            self._evaluated[kind] = _Evaluated(self._BUILDERS[kind](self.law, self.scenario),
+                                               own)
         return self._evaluated[kind]
+
+    def own_state(self, point):
+        """``{name: values}``: the law's own states (and its blocks') at `point`,
+        where the law's ``initial`` puts them for the point's signals."""
+        scenario, law = self.scenario, self.law
+        gains = law.gains(scenario.kp, scenario.kv, scenario.ki, scenario.law_params)
+        signals = point_signals(point)
+        return initial_law_state(law, scenario.controller_model, gains,
+                                 {name: signals[name] for name in law.reads if name in signals})
 
     @property
     def closed_loop(self):
@@ -261,7 +291,8 @@ class Linearizer:
 
     @property
     def state_labels(self):
-        """The states of every linearisation: ``arm_q[0]``, ... (``integrator_eps[j]``)."""
+        """The states of every linearisation: ``arm_q[0]``, ... (``integrator_eps[j]``,
+        a law's own ``controller_NAME[i]``)."""
         return list(self._diagram("closed").diagram.state_labels)
 
     def _params(self, point, overrides):

@@ -132,6 +132,8 @@ class LawAnalysis:
         found = [value for value in reading if value is not None]
         if len(found) != len(gains) or not np.allclose(found, gains, rtol=1e-6, atol=1e-9):
             return None
+        if len(self.rest.poles[0]) != JOINTS * len(gains):  # states the textbook does not have
+            return None
         names = ("Kv", "Kp", "Ki")[:len(gains)]
         return np.array((1.0,) + gains), names
 

@@ -38,6 +38,8 @@ import warnings
 from pathlib import Path
 
 from ..errors import ParameterError
+from ..modelfile import read_text
+from ..validation import suggest
 from ..laws import LAWS, get_law
 from ..scenario import (ANTI_WINDUP, BACKCALC_GAIN, DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, MATLAB_ODE23, MAX_STEPS,
                         SOLVER_METHODS, Scenario)
@@ -63,7 +65,7 @@ __all__ = [
     "add_law_argument", "laws_from_args", "law_spec", "law_specs", "recorded_laws",
     "without_law", "with_law",
     "add_scenario_arguments", "scenario_from_args", "check_laws_fit", "scenario_for",
-    "torque_limit_argument",
+    "torque_limit_argument", "law_param_argument",
     "add_output_arguments", "check_output_arguments", "FORMATS",
     "stability_warnings",
 ]
@@ -144,6 +146,15 @@ def torque_limit_argument(text):
     return tuple(values * 2 if len(values) == 1 else values)
 
 
+def law_param_argument(text):
+    """argparse type: ``NAME=VALUE``, a law parameter's name and a finite number."""
+    name, equals, value = str(text).partition("=")
+    name = name.strip()
+    if not equals or not name.isidentifier():
+        raise argparse.ArgumentTypeError(f"give a law parameter as NAME=VALUE, got {text!r}")
+    return name, number_argument(value.strip())
+
+
 def positive_whole_argument(text):
     """argparse type: an int >= 1, or a one-line error."""
     value = whole_argument(text)
@@ -210,9 +221,15 @@ def laws_from_args(args, recorded=None):
         written over each other).
     """
     specs = args.law if args.law else (recorded or ["all"])
-    laws, notes = [], []
+    laws, notes, loaded = [], [], {}
     for spec in specs:
+        key = _file_key(spec)
+        if key is not None and key in loaded:  # the same file's law again
+            notes.append(f"law {loaded[key].name} is named more than once; it runs once")
+            continue
         found = list(LAWS.values()) if str(spec).strip().lower() == "all" else [get_law(spec)]
+        if key is not None:
+            loaded[key] = found[0]
         for law in found:
             twin = next((known for known in laws if known.name == law.name), None)
             if twin is None:
@@ -224,6 +241,14 @@ def laws_from_args(args, recorded=None):
             else:
                 notes.append(f"law {law.name} is named more than once; it runs once")
     return laws, list(dict.fromkeys(notes))
+
+
+def _file_key(spec):
+    """``(resolved path, NAME)`` of a ``FILE.py:NAME`` spec, else None."""
+    path, colon, name = str(spec).strip().rpartition(":")
+    if not colon or not path.lower().endswith(".py"):
+        return None
+    return str(Path(path).resolve()), name
 
 
 def law_spec(law):
@@ -273,19 +298,23 @@ def recorded_laws(path):
 
     None for a file that is not JSON, or has no ``"laws"``: a TOML model
     file names no laws.  Call it after :meth:`Scenario.from_file` has
-    accepted the file, which reports any problem with reading it.
+    accepted the file, which reports any problem with reading it.  A record
+    never runs code: a law file it names is refused here, and runs only when
+    the user names it with ``--law``.
 
     Raises
     ------
     ParameterError
         If the record's ``laws`` is not a non-empty list of laws.
+    UsageError
+        If it names a law file (``FILE.py:NAME``).
     """
     path = Path(path)
     if path.suffix.lower() != ".json":
         return None
     try:
-        data = json.loads(path.read_text(encoding="utf-8-sig"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        data = json.loads(read_text(path))
+    except (ParameterError, ValueError, RecursionError):
         return None
     laws = data.get("laws") if isinstance(data, dict) else None
     if laws is None:
@@ -294,6 +323,10 @@ def recorded_laws(path):
             not all(isinstance(law, (str, int)) for law in laws):
         raise ParameterError("laws must be a non-empty list of law names",
                              field="laws", value=laws, source=str(path))
+    for law in laws:
+        if _file_key(law) is not None:
+            raise UsageError(f"{path} was run with the law file {law}; a record never runs "
+                             f"a file you did not name: give --law {law} to run it again")
     try:
         for law in laws:
             get_law(law)
@@ -317,8 +350,12 @@ _TRAJECTORY_OPTIONS = {
 }
 
 
-def add_scenario_arguments(parser):
-    """The options that build or change a :class:`~twolink_ctl.Scenario`."""
+def add_scenario_arguments(parser, law_params=True):
+    """The options that build or change a :class:`~twolink_ctl.Scenario`.
+
+    With `law_params`, ``--param NAME=VALUE`` too (a command that sweeps
+    law parameters reads its own ``--param``).
+    """
     group = parser.add_argument_group("scenario (defaults: Lewis Example 3.4-1)")
     group.add_argument("--model", metavar="FILE",
                        help="scenario model file (.toml, or a run.json written "
@@ -341,6 +378,12 @@ def add_scenario_arguments(parser):
                        metavar=("Q1", "Q2", "DQ1", "DQ2"),
                        help="initial state [rad, rad, rad/s, rad/s] "
                             "(default 0.1 0 0 0)")
+    if law_params:
+        group.add_argument("--param", type=law_param_argument, action="append",
+                           metavar="NAME=VALUE",
+                           help="a parameter of the law's own (see the law's "
+                                "params), e.g. --param T_f=0.01; may be given more "
+                                "than once")
 
     kinds = ", ".join(TRAJECTORIES)
     path = parser.add_argument_group(
@@ -410,6 +453,8 @@ def _trajectory(args, scenario):
     """The reference the trajectory options describe, built through the registry."""
     given = {dest: getattr(args, dest, None) for dest in _TRAJECTORY_OPTIONS}
     given = {dest: value for dest, value in given.items() if value is not None}
+    if getattr(args, "trajectory", None) is not None and not args.trajectory.strip():
+        raise UsageError(f"--trajectory needs a kind: {', '.join(TRAJECTORIES)}")
     kind = args.trajectory if getattr(args, "trajectory", None) else scenario.trajectory.kind
     cls = trajectory_class(str(kind).strip().lower())
     fields = {}
@@ -465,23 +510,44 @@ def scenario_from_args(args):
             scenario = scenario.replace(trajectory=trajectory)
     if getattr(args, "model_error", None) is not None:
         scenario = scenario.with_model_error(args.model_error)
+    if getattr(args, "param", None):
+        scenario = scenario.replace(law_params={**scenario.law_params, **dict(args.param)})
     return scenario
 
 
 def check_laws_fit(laws, scenario):
-    """UsageError for an anti-windup mode when no law has integral action."""
+    """UsageError for an anti-windup mode when no law has integral action;
+    ParameterError for a law parameter that no law declares, or a value out
+    of the range of a law that does."""
     if scenario.anti_windup is not None and not any(law.integral_action for law in laws):
         names = ", ".join(law.name for law in laws)
         raise UsageError(f"--anti-windup {scenario.anti_windup} needs a law with integral "
                          f"action ({', '.join(n for n, l in LAWS.items() if l.integral_action)})"
                          f"; {names} has none")
+    declared = {name for law in laws for name in law.params}
+    for name, value in scenario.law_params.items():
+        if name not in declared:
+            names = ", ".join(law.name for law in laws)
+            known = ", ".join(sorted(declared)) or "none"
+            raise ParameterError(
+                f"no law of this run has a parameter {name!r}{suggest(name, declared)} "
+                f"(laws {names}; their parameters: {known})", field="param", value=name,
+                allowed=known)
+    for law in laws:
+        law.param_values(_own_params(law, scenario))
+
+
+def _own_params(law, scenario):
+    return {name: value for name, value in scenario.law_params.items() if name in law.params}
 
 
 def scenario_for(law, scenario):
-    """`scenario` as `law` runs it: anti-windup only where there is an integral."""
+    """`scenario` as `law` runs it: anti-windup only where there is an integral,
+    and only the law parameters `law` declares."""
     if scenario.anti_windup is not None and not law.integral_action:
-        return scenario.replace(anti_windup=None)
-    return scenario
+        scenario = scenario.replace(anti_windup=None)
+    own = _own_params(law, scenario)
+    return scenario if own == scenario.law_params else scenario.replace(law_params=own)
 
 
 def stability_warnings(law, scenario):
