@@ -179,3 +179,21 @@ def test_figures_are_listed_with_captions(results):
     assert "![Bode plot of each joint's loop at the rest point, margins marked.](ct_bode.png)" \
         in text
     assert "What this analysis shows" not in text
+
+
+@pytest.mark.parametrize("change,said", [
+    ({"trajectory": tc.Circle()}, "trajectory circle"),
+    ({"trajectory": tc.Quintic()}, "trajectory quintic"),
+    ({"payload": 0.5}, "payload = 0.5 kg"),
+    ({"tau_max": (30.0, 10.0)}, "tau_max = (30, 10) N m"),
+    ({"viscous": (0.5, 0.2)}, "viscous = (0.5, 0.2) N m s/rad"),
+    ({"coulomb": (0.1, 0.1)}, "coulomb = (0.1, 0.1) N m"),
+    ({"tau_max": (30.0, 10.0), "anti_windup": "clamp"}, "anti_windup = clamp"),
+])
+def test_the_scenario_line_says_what_was_run(change, said):
+    """A circle, a quintic, a payload, friction, a torque limit, anti-windup: named."""
+    scenario = tc.Scenario().replace(**change)
+    text = report.scenario_text(scenario, ["pid"])
+    assert text.startswith("Lewis Example 3.4-1 with ") and said in text, text
+    assert report.scenario_text(scenario, model="arm.toml").startswith("model file arm.toml: ")
+    assert report.scenario_text(tc.Scenario(ki=30.0, tf=2.0)) == "built-in Lewis Example 3.4-1"

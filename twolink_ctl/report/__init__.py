@@ -21,7 +21,7 @@ law ct (computed torque): Kp = 100, Kv = 20
 from __future__ import annotations
 
 from .text import (FLAVOURS, disk_margin_text, format_matrix, format_number, format_poles,
-                   format_relative_difference,
+                   format_relative_difference, scenario_text, static_margin_note,
                    gain_margin_range_text, gain_margin_text, gains_text, margin_range_table,
                    margin_table, pole_groups, pole_text, table)
 from .terminal import terminal_report
@@ -31,4 +31,5 @@ __all__ = ["FLAVOURS", "FIGURE_CAPTIONS", "format_number", "format_relative_diff
            "format_matrix",
            "pole_groups", "pole_text", "gain_margin_text", "gain_margin_range_text",
            "table", "margin_table", "margin_range_table", "disk_margin_text", "gains_text",
+           "scenario_text", "static_margin_note",
            "terminal_report", "markdown_report"]

@@ -23,7 +23,7 @@ import numpy as np
 
 __all__ = ["FLAVOURS", "format_number", "format_relative_difference", "format_poles", "format_matrix", "gains_text",
            "pole_groups", "pole_text", "gain_margin_text", "gain_margin_range_text", "table",
-           "margin_table", "margin_range_table", "static_margin_note", "disk_margin_text"]
+           "margin_table", "margin_range_table", "static_margin_note", "scenario_text", "disk_margin_text"]
 
 #: The flavours of :func:`table`.
 FLAVOURS = ("terminal", "markdown")
@@ -338,6 +338,43 @@ def static_margin_note(ranges):
             f"(down to {format_number(worst.gain_margin)}, "
             f"{format_number(worst.gain_margin_db)} dB) before the controller no longer "
             "holds the arm up.")
+
+
+def scenario_text(scenario, laws=(), model=None):
+    """What was run, in a phrase: Example 3.4-1, or what differs from it.
+
+    The gains, the solver settings and the reference's own parameters are
+    left to the lines that show them; everything else that differs from
+    Example 3.4-1 is named: the kind of reference (circle, quintic), the
+    arm (a payload), its friction, a torque limit and anti-windup, the
+    controller's model, the initial state.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    laws : sequence of Law or str
+        The laws run (their gains are not listed here).
+    model : str, optional
+        The model file the scenario came from.
+
+    Examples
+    --------
+    >>> import twolink_ctl as tc
+    >>> scenario_text(tc.Scenario())
+    'built-in Lewis Example 3.4-1'
+    >>> scenario_text(tc.Scenario(tau_max=(30.0, 10.0), anti_windup="clamp"))
+    'Lewis Example 3.4-1 with tau_max = (30, 10) N m, anti_windup = clamp'
+    """
+    from ..plotting.style import describe_changes
+
+    changes = {key: value for key, value in scenario.changes().items()
+               if key.partition(".")[0] not in ("gains", "simulation")
+               and (not key.startswith("trajectory.") or key == "trajectory.kind")}
+    source = f"model file {model}" if model else None
+    if not changes:
+        return f"{source} (Lewis Example 3.4-1)" if source else "built-in Lewis Example 3.4-1"
+    changed = describe_changes(changes)
+    return f"{source}: {changed}" if source else f"Lewis Example 3.4-1 with {changed}"
 
 
 def disk_margin_text(margins, short=False):
