@@ -52,14 +52,16 @@ SCHEMA = {
     "initial_state": ("q", "dq"),
     "simulation": ("tf", "samples", "method", "rtol", "atol", "max_steps"),
     "actuators": ("tau_max", "anti_windup", "backcalc_gain"),
+    "controller": ("sample_period", "compute_delay"),
 }
 
 #: Sections that may be left out, and keys that may be left out of a section
 #: (a partial ``[arm]`` or ``[model]`` overrides only what it names).
-OPTIONAL_SECTIONS = {"model", "actuators"}
+OPTIONAL_SECTIONS = {"model", "actuators", "controller"}
 OPTIONAL_KEYS = {"arm": set(ARM_KEYS), "model": set(ARM_KEYS),
                  "trajectory": {"kind"}, "simulation": {"max_steps"},
-                 "actuators": {"tau_max", "anti_windup", "backcalc_gain"}}
+                 "actuators": {"tau_max", "anti_windup", "backcalc_gain"},
+                 "controller": {"compute_delay"}}
 
 # Scenario fields whose model-file key has another name.
 FILE_KEYS = {
@@ -69,6 +71,7 @@ FILE_KEYS = {
     "atol": "simulation.atol", "max_steps": "simulation.max_steps",
     "tau_max": "actuators.tau_max", "anti_windup": "actuators.anti_windup",
     "backcalc_gain": "actuators.backcalc_gain",
+    "sample_period": "controller.sample_period", "compute_delay": "controller.compute_delay",
     "x0": "initial_state",
 }
 

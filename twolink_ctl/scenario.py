@@ -38,6 +38,10 @@ the same fields (:mod:`twolink_ctl.modelfile` reads and writes them);
     atol = 1e-11
     max_steps = 2000000   # optional: budget of right-hand-side calls
 
+    [controller]          # optional: a digital controller
+    sample_period = 0.01  # s: evaluated every T, its torque held between
+    compute_delay = 0     # samples: 1 applies each torque one period later
+
     [actuators]           # optional: motors that cannot give any torque
     tau_max = [40.0, 15.0]      # N m, each joint's limit
     anti_windup = "clamp"       # or "backcalc" (laws with integral action)
@@ -62,7 +66,8 @@ from .validation import bounded_number, finite_number, finite_vector, suggest, w
 
 __all__ = ["Scenario", "SOLVER_METHODS", "DEFAULT_METHOD", "DEFAULT_RTOL",
            "DEFAULT_ATOL", "MATLAB_ODE23", "STATE_LIMIT", "MAX_SAMPLES",
-           "MAX_STEPS", "TF_RANGE", "RTOL_RANGE", "ATOL_RANGE"]
+           "MAX_STEPS", "TF_RANGE", "RTOL_RANGE", "ATOL_RANGE", "MIN_SAMPLE_PERIOD",
+    "COMPUTE_DELAYS"]
 
 #: Arm parameters the controller does not know unless it is told
 #: (``model_payload``, ...): their values it believes without being told.
@@ -112,6 +117,12 @@ ANTI_WINDUP = ("clamp", "backcalc")
 #: Default back-calculation gain [rad/(N m)]: with Ki = 500 and an inertia of
 #: about 2 kg m^2, it bleeds a wound-up integral off in ~10 ms.
 BACKCALC_GAIN = 0.1
+
+#: Shortest sample period of a digital controller [s]: a million samples a second.
+MIN_SAMPLE_PERIOD = 1e-6
+
+#: Computation delays of a digital controller [samples].
+COMPUTE_DELAYS = (0, 1)
 
 #: Gains' accepted ranges, wide enough for any sensible loop and narrow
 #: enough that every accepted value can be integrated.
@@ -165,6 +176,15 @@ class Scenario:
     backcalc_gain : float
         Back-calculation gain ``Kb`` [rad/(N m)], in [1e-6, 1e3]; 0.1 by
         default.
+    sample_period : float or None
+        ``None``: a continuous controller.  Otherwise the period T [s] of a
+        digital one: the law is evaluated at t = kT on the state at kT and
+        its torque held until the next instant (a zero-order hold); its
+        integral and its own states advance by forward Euler.  Positive,
+        at most `tf`.
+    compute_delay : int
+        With a sample period, 0 (the torque applies at once) or 1 (one
+        period later, zero before the first result).
     law_params : dict
         Values of a law's own parameters (:attr:`~twolink_ctl.Law.params`),
         ``{name: number}``; those left out take the law's defaults.  They are
@@ -196,6 +216,8 @@ class Scenario:
     tau_max: tuple | None = None
     anti_windup: str | None = None
     backcalc_gain: float = BACKCALC_GAIN
+    sample_period: float | None = None
+    compute_delay: int = 0
     law_params: dict = field(default_factory=dict, hash=False)
 
     def __post_init__(self):
@@ -248,6 +270,14 @@ class Scenario:
                                      value=self.anti_windup)
         set_("backcalc_gain", bounded_number("backcalc_gain", self.backcalc_gain,
                                              1e-6, 1e3, "rad/(N m)"))
+        if self.sample_period is not None:
+            set_("sample_period", bounded_number("sample_period", self.sample_period,
+                                                 MIN_SAMPLE_PERIOD, self.tf, "s"))
+        if isinstance(self.compute_delay, bool) or self.compute_delay not in COMPUTE_DELAYS:
+            raise ParameterError(f"compute_delay must be 0 or 1 (samples), got "
+                                 f"{self.compute_delay!r}", field="compute_delay",
+                                 value=self.compute_delay, allowed="0 or 1")
+        set_("compute_delay", int(self.compute_delay))
         if not hasattr(self.law_params, "items"):
             raise ParameterError(f"law_params must map parameter names to numbers, got "
                                  f"{type(self.law_params).__name__}", field="law_params",
@@ -373,6 +403,9 @@ class Scenario:
             actuators["backcalc_gain"] = self.backcalc_gain
         if actuators:
             data["actuators"] = actuators
+        if self.sample_period is not None:
+            data["controller"] = {"sample_period": self.sample_period,
+                                  "compute_delay": self.compute_delay}
         return data
 
     def with_model_error(self, fraction):
@@ -427,7 +460,7 @@ class Scenario:
             return cls(arm=arm, model=model, trajectory=trajectory,
                        kp=gains["kp"], kv=gains["kv"], ki=gains["ki"], law_params=law_params,
                        x0=modelfile.initial_state(data["initial_state"]),
-                       **simulation, **data.get("actuators", {}))
+                       **simulation, **data.get("actuators", {}), **data.get("controller", {}))
         except ParameterError as err:
             raise where.locate(err) from None
 

@@ -271,6 +271,10 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
     if progress is not None and not callable(progress):
         raise ParameterError("progress must be a function progress(t, tf)",
                              field="progress", value=progress)
+    if scenario.sample_period is not None:  # a digital controller
+        from .sampled import simulate_sampled
+        return simulate_sampled(law, scenario, scenario.sample_period,
+                                scenario.compute_delay, progress)
     if system is None:
         compiled = _compiled_loop(law, scenario)
     else:

@@ -430,6 +430,16 @@ def add_scenario_arguments(parser, law_params=True):
     beyond.add_argument("--backcalc-gain", type=number_argument, metavar="KB",
                         help=f"back-calculation gain [rad/(N m)] (default {BACKCALC_GAIN:g})")
 
+    digital = parser.add_argument_group(
+        "digital controller (default: continuous)")
+    digital.add_argument("--sample-period", type=number_argument, metavar="SECONDS",
+                         help="run the law as a digital controller: evaluated every "
+                              "SECONDS on the state then, its torque held until the next "
+                              "sample (zero-order hold); > 0, at most --tf")
+    digital.add_argument("--compute-delay", type=whole_argument, metavar="SAMPLES",
+                         help="with --sample-period: 0 (the torque applies at once, the "
+                              "default) or 1 (one period later)")
+
     solver = parser.add_argument_group(
         f"solver (default: {DEFAULT_METHOD}, rtol {DEFAULT_RTOL:g}, atol {DEFAULT_ATOL:g})")
     solver.add_argument("--method", metavar="METHOD",
@@ -492,10 +502,14 @@ def scenario_from_args(args):
     overrides = {name: getattr(args, name)
                  for name in ("kp", "kv", "ki", "tf", "samples", "method", "rtol",
                               "atol", "max_steps", "payload", "tau_max", "anti_windup",
-                              "backcalc_gain")
+                              "backcalc_gain", "sample_period", "compute_delay")
                  if getattr(args, name, None) is not None}
     if getattr(args, "x0", None) is not None:
         overrides["x0"] = tuple(args.x0)
+    if getattr(args, "compute_delay", None) is not None and \
+            getattr(args, "sample_period", None) is None and scenario.sample_period is None:
+        raise UsageError("--compute-delay is an option of a digital controller: give "
+                         "--sample-period too")
     if getattr(args, "matlab_ode23", False):
         clash = sorted({"method", "rtol", "atol"} & overrides.keys())
         if clash:
