@@ -197,3 +197,11 @@ def test_the_scenario_line_says_what_was_run(change, said):
     assert text.startswith("Lewis Example 3.4-1 with ") and said in text, text
     assert report.scenario_text(scenario, model="arm.toml").startswith("model file arm.toml: ")
     assert report.scenario_text(tc.Scenario(ki=30.0, tf=2.0)) == "built-in Lewis Example 3.4-1"
+
+
+def test_a_column_of_errors_reads_one_way():
+    """One format per column, the same significant digits in every row."""
+    cells = [report.format_scientific(v) for v in (1.856e-11, 0.0004467, 0.013)]
+    assert cells == ["1.86e-11", "4.47e-04", "1.30e-02"]
+    assert {len(cell) for cell in cells} == {8}
+    assert [report.format_fixed(v) for v in (35.14, 1222.0)] == ["35.1", "1222.0"]

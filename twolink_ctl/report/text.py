@@ -21,7 +21,8 @@ import math
 
 import numpy as np
 
-__all__ = ["FLAVOURS", "format_number", "format_relative_difference", "format_poles", "format_matrix", "gains_text",
+__all__ = ["FLAVOURS", "format_number", "format_scientific", "format_fixed",
+           "format_relative_difference", "format_poles", "format_matrix", "gains_text",
            "pole_groups", "pole_text", "gain_margin_text", "gain_margin_range_text", "table",
            "margin_table", "margin_range_table", "static_margin_note", "scenario_text", "disk_margin_text"]
 
@@ -48,6 +49,39 @@ def format_number(value, digits=4):
     if math.isinf(value):
         return "inf" if value > 0 else "-inf"
     return f"{value:.{digits}g}"
+
+
+def format_scientific(value, digits=3):
+    """A figure in one format for a whole column: `digits` significant digits, scientific.
+
+    For a column whose entries span decades (tracking errors from 1e-11 to
+    1e-2 rad), so that every row reads the same way.
+
+    Examples
+    --------
+    >>> [format_scientific(v) for v in (1.856e-11, 0.0004467, 0.013)]
+    ['1.86e-11', '4.47e-04', '1.30e-02']
+    >>> format_scientific(float("inf")), format_scientific(float("nan"))
+    ('inf', 'none')
+    """
+    value = float(value)
+    if not math.isfinite(value):
+        return format_number(value)
+    return f"{value:.{digits - 1}e}"
+
+
+def format_fixed(value, decimals=1):
+    """A figure with a fixed number of decimals, for a column of one unit (torques [N m]).
+
+    Examples
+    --------
+    >>> [format_fixed(v) for v in (35.14, 12.3, 1222.0)]
+    ['35.1', '12.3', '1222.0']
+    """
+    value = float(value)
+    if not math.isfinite(value):
+        return format_number(value)
+    return f"{value:.{decimals}f}"
 
 
 def format_relative_difference(value):
