@@ -29,7 +29,7 @@ import re
 import secrets
 from pathlib import Path
 
-__all__ = ["atomic_writer", "atomic_path", "new_run_token", "run_token",
+__all__ = ["atomic_writer", "atomic_path", "new_run_token", "is_run_token", "run_token",
            "set_run_token", "current_run_token", "temporaries", "remove_temporaries"]
 
 _token = None
@@ -38,6 +38,15 @@ _token = None
 def new_run_token():
     """A token no other run will use: ``"PID-RANDOM"`` (8 hex digits)."""
     return f"{os.getpid()}-{secrets.token_hex(4)}"
+
+
+def is_run_token(token):
+    """True if `token` is one :func:`new_run_token` could have made.
+
+    >>> is_run_token("1234-cafe0001"), is_run_token(""), is_run_token(".*")
+    (True, False, False)
+    """
+    return isinstance(token, str) and re.fullmatch(r"[0-9]+-[0-9a-f]{8}", token) is not None
 
 
 def current_run_token():
@@ -76,7 +85,12 @@ def _pattern(token):
 
 
 def temporaries(folder, token):
-    """The temporary files of the run `token` in `folder` (sorted paths)."""
+    """The temporary files of the run `token` in `folder` (sorted paths).
+
+    An empty token names no file (``.NAME..part`` is nobody's).
+    """
+    if not token:
+        return []
     try:
         names = os.listdir(folder)
     except OSError:

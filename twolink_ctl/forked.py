@@ -1,40 +1,47 @@
-"""A joblib backend of worker processes forked from this one.
+"""Worker processes forked from this one: the pool of the commands and of sweeps.
 
-joblib's default backend, loky, starts each worker as a new interpreter,
-which must import python-control (and with it SciPy's signal package and
-matplotlib) before its first point: 1.2-2.5 s on a 2-core machine, a
-quarter of a 64-point sweep.  A worker forked from this process starts in
-milliseconds, with every module already imported and every law already
-registered (one loaded from a student's file too).
+A worker forked from this process starts in milliseconds, with every
+module already imported and every law already registered (one loaded from
+a student's file too); joblib's default, loky, starts each worker as a new
+interpreter, which must import python-control first (1.2-2.5 s on a 2-core
+machine, a quarter of a 64-point sweep).
 
-:class:`ForkedBackend` is that, for :class:`joblib.Parallel`: the
-standard library's :class:`~concurrent.futures.ProcessPoolExecutor` with
-the ``fork`` start method, behind joblib's backend interface, so that a
-sweep is still a ``joblib.Parallel`` call with its batching, its
-``return_as="generator"`` and its abort.  A fork is safe only where no
-other thread runs (a lock another thread holds at the fork stays held for
-ever in the child), so :func:`fork_is_safe` says when it may be used:
+:class:`WorkerPool` is the standard library's
+:class:`~concurrent.futures.ProcessPoolExecutor` with the ``fork`` start
+method, its workers forked at once, and :class:`ForkedBackend` is that pool
+behind joblib's backend interface, so that a sweep is still a
+``joblib.Parallel`` call.  The command-line tools use the pool itself
+(:mod:`twolink_ctl.cli.workers`).  Its rules:
 
-* on Linux (macOS forbids forking a process that has used its system
-  frameworks, Windows cannot fork);
-* in the main thread of a process that runs no other thread (the executor
-  forks every worker before it starts its own thread);
-* outside a daemonic process (such as a worker of another pool).
+* A worker ignores SIGINT, SIGTERM and SIGHUP: a terminal, ``timeout`` or
+  ``kill -- -PGID`` signal the whole process group, and stopping the
+  workers is their parent's job.  The parent kills them (SIGKILL) and joins
+  them; no lock they may hold is one the parent needs for that.  On Linux a
+  worker also dies with its parent, so that a parent killed outright leaves
+  no worker behind.
+* Never more workers than asked for (callers ask for no more than they
+  have tasks); a fork that fails stops the workers already forked and is a
+  :class:`~twolink_ctl.SimulationError` of one line.
+* A worker that dies, or whose task calls ``sys.exit``, is a
+  :class:`~twolink_ctl.SimulationError` in the parent.
+* What travels between the processes is pickled with the pool's own
+  reducers (``reducers``), never with a global registration.
 
-Elsewhere :func:`twolink_ctl.sweep` keeps joblib's default.
-
-A worker treats the stop signals as the command-line tools' workers do
-(:mod:`twolink_ctl.worker_signals`): it ignores SIGINT and SIGHUP, since
-stopping the workers is the sweep's job, and dies at once of SIGTERM,
-which is how an aborted sweep stops it.
+A fork is safe only where no other thread runs (a lock another thread
+holds at the fork stays held for ever in the child): :func:`fork_is_safe`.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import copyreg
+import ctypes
 import gc
+import io
 import multiprocessing
+import pickle
+import signal
 import sys
 import threading
 
@@ -42,13 +49,24 @@ from joblib import cpu_count
 from joblib.parallel import (AutoBatchingMixin, FallbackToBackend, LokyBackend,
                              ParallelBackendBase, SequentialBackend)
 
-from .worker_signals import become_worker, stop_signals_blocked
+from .errors import SimulationError
 
-__all__ = ["ForkedBackend", "fork_is_safe"]
+__all__ = ["STOP_SIGNALS", "WorkerPool", "ForkedBackend", "fork_is_safe"]
+
+#: The signals that stop a command (SIGHUP where the platform has it).
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP")
+                     if hasattr(signal, name))
+
+_PR_SET_PDEATHSIG = 1   # from <linux/prctl.h>
 
 
 def fork_is_safe():
-    """True where worker processes may be forked from this one now."""
+    """True where worker processes may be forked from this one now.
+
+    On Linux (macOS forbids forking a process that has used its system
+    frameworks, Windows cannot fork), in the main thread of a process that
+    runs no other thread, outside a daemonic process (a worker of a pool).
+    """
     return (sys.platform.startswith("linux")
             and "fork" in multiprocessing.get_all_start_methods()
             and threading.current_thread() is threading.main_thread()
@@ -57,33 +75,154 @@ def fork_is_safe():
 
 
 @contextlib.contextmanager
-def _frozen_objects():
-    """:func:`gc.freeze` for the block: as Python's documentation advises
-    before a fork without exec (a sweep ran 12 % faster on 2 workers)."""
+def _forking():
+    """The stop signals held back, and this process's objects frozen out of
+    the garbage collector's reach, while workers are forked.
+
+    A signal then arrives in this process once the workers have set theirs
+    to be ignored; :func:`gc.freeze`, as Python's documentation advises
+    before a fork without exec, keeps a worker's collections from writing
+    to (and so copying) every page it shares with this process (a sweep ran
+    12 % faster on 2 workers).
+    """
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     gc.freeze()
     try:
         yield
     finally:
         gc.unfreeze()
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _start_worker(initializer, initargs):
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+    if sys.platform.startswith("linux"):
+        # Ignoring SIGTERM, a worker must not outlive a parent killed outright.
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    if initializer is not None:
+        initializer(*initargs)
+
+
+def _dumps(value, reducers):
+    stream = io.BytesIO()
+    pickler = pickle.Pickler(stream, pickle.HIGHEST_PROTOCOL)
+    pickler.dispatch_table = {**copyreg.dispatch_table, **reducers}
+    pickler.dump(value)
+    return stream.getvalue()
+
+
+def _run(message, reducers):
+    """In a worker: one pickled ``(function, args)``; its value, pickled."""
+    function, args = pickle.loads(message)
+    try:
+        value = function(*args)
+    except SystemExit as stop:
+        # Let through, it would end the worker and then the command; it is a
+        # failure of this task (a law of one's own that calls sys.exit).
+        raise SimulationError(f"the work in a worker process called "
+                              f"sys.exit({stop.code!r})") from None
+    return _dumps(value, reducers)
+
+
+class WorkerPool:
+    """`processes` worker processes, forked now, for ``with`` block.
+
+    Parameters
+    ----------
+    processes : int
+        How many (the caller asks for no more than it has tasks for).
+    initializer : callable, optional
+        ``initializer(*initargs)`` runs in each worker as it starts.
+    reducers : dict, optional
+        ``{type: reduce function}`` (as in :mod:`copyreg`) for what travels
+        between the processes.
+
+    The block's end closes the pool and joins its workers once they have
+    finished; an exception (a stop signal, a failed task) kills them first.
+
+    Examples
+    --------
+    >>> from math import sqrt
+    >>> if fork_is_safe():
+    ...     with WorkerPool(2) as pool:
+    ...         print([pool.result(pool.submit(sqrt, x)) for x in (4, 9)])
+    ... else:
+    ...     print([2.0, 3.0])
+    [2.0, 3.0]
+    """
+
+    def __init__(self, processes, initializer=None, initargs=(), reducers=None):
+        self.reducers = dict(reducers or {})
+        others = set(multiprocessing.active_children())
+        with _forking():
+            self._executor = concurrent.futures.ProcessPoolExecutor(
+                processes, mp_context=multiprocessing.get_context("fork"),
+                initializer=_start_worker, initargs=(initializer, initargs))
+            try:
+                # The first task forks every worker, before the executor
+                # starts its thread.
+                started = self._executor.submit(int)
+            except OSError as err:
+                failure = err
+            else:
+                failure = None
+            self.workers = [p for p in multiprocessing.active_children() if p not in others]
+        if failure is not None:
+            self.stop()
+            raise SimulationError(f"cannot start {processes} worker processes: "
+                                  f"{failure.strerror or failure} (ask for fewer jobs)")
+        self.result(started)
+
+    def submit(self, function, *args):
+        """Run ``function(*args)`` in a worker; a future for :meth:`result`."""
+        return self._executor.submit(_run, _dumps((function, args), self.reducers),
+                                     self.reducers)
+
+    def result(self, future, timeout=None):
+        """The value of a future of :meth:`submit`, or a SimulationError if a worker died."""
+        try:
+            value = future.result(timeout)
+        except concurrent.futures.process.BrokenProcessPool:
+            raise SimulationError("a worker process ended unexpectedly (it was killed, or "
+                                  "its work ended the process: os._exit?)") from None
+        return pickle.loads(value) if isinstance(value, bytes) else value
+
+    def close(self):
+        """Let the workers finish what they have, then join them."""
+        self._executor.shutdown(wait=True)
+
+    def stop(self):
+        """Kill the workers now and join them; what they had is cancelled."""
+        for process in self.workers:
+            with contextlib.suppress(OSError):
+                process.kill()
+        for process in self.workers:
+            process.join()
+        self._executor.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, error, traceback):
+        self.stop() if error is not None else self.close()
+        return False
 
 
 class ForkedBackend(AutoBatchingMixin, ParallelBackendBase):
-    """joblib's process backend, with workers forked from this process.
+    """joblib's process backend on a :class:`WorkerPool`.
 
-    A pool of ``n_jobs`` workers is forked at the first task of a
-    ``Parallel`` call and shut down at its end, so no worker outlives the
-    call; an aborted call (an exception, a closed generator, Ctrl-C)
-    terminates them at once.  Check :func:`fork_is_safe` first.
+    A pool of ``n_jobs`` workers is forked as a ``Parallel`` call starts and
+    closed at its end; an aborted call (an exception, a closed generator,
+    Ctrl-C) kills them at once.  Where forking is not safe, joblib's loky.
 
     Examples
     --------
     >>> import joblib
     >>> from math import sqrt
-    >>> if fork_is_safe():
-    ...     with joblib.parallel_config(backend=ForkedBackend()):
-    ...         print(joblib.Parallel(n_jobs=2)(joblib.delayed(sqrt)(x) for x in (4, 9)))
-    ... else:
-    ...     print([2.0, 3.0])
+    >>> with joblib.parallel_config(backend=ForkedBackend()):
+    ...     print(joblib.Parallel(n_jobs=2)(joblib.delayed(sqrt)(x) for x in (4, 9)))
     [2.0, 3.0]
     """
 
@@ -94,69 +233,43 @@ class ForkedBackend(AutoBatchingMixin, ParallelBackendBase):
     def __init__(self, nesting_level=None, inner_max_num_threads=None, **backend_kwargs):
         super().__init__(nesting_level=nesting_level,
                          inner_max_num_threads=inner_max_num_threads, **backend_kwargs)
-        self._executor = None
-        self._workers, self._others = (), set()
+        self._pool = None
 
     def effective_n_jobs(self, n_jobs):
         if n_jobs == 0:
             raise ValueError("n_jobs == 0 in Parallel has no meaning")
         if n_jobs is None:
             return 1
-        if n_jobs < 0:
-            return max(cpu_count() + 1 + n_jobs, 1)
-        return n_jobs
+        return max(cpu_count() + 1 + n_jobs, 1) if n_jobs < 0 else n_jobs
 
     def configure(self, n_jobs=1, parallel=None, **backend_kwargs):
-        """Make the pool of a call; joblib's loky backend where forking is not safe."""
         n_jobs = self.effective_n_jobs(n_jobs)
         if n_jobs == 1:
             raise FallbackToBackend(SequentialBackend(nesting_level=self.nesting_level))
         if not fork_is_safe():
             raise FallbackToBackend(LokyBackend(nesting_level=self.nesting_level))
         self.parallel = parallel
-        self._executor = concurrent.futures.ProcessPoolExecutor(
-            n_jobs, mp_context=multiprocessing.get_context("fork"),
-            initializer=become_worker)
-        self._others = set(multiprocessing.active_children())
+        self._pool = WorkerPool(n_jobs)
         return n_jobs
 
     def submit(self, func, callback=None):
-        if self._workers == ():
-            # The first task forks every worker (before the executor starts
-            # its thread): with the stop signals held back meanwhile, and
-            # this process's objects frozen out of the garbage collector's
-            # reach, so that a worker's collections do not write to (and so
-            # copy) every page it shares with this process.
-            with stop_signals_blocked(), _frozen_objects():
-                future = self._executor.submit(func)
-                self._workers = [process for process in multiprocessing.active_children()
-                                 if process not in self._others]
-        else:
-            future = self._executor.submit(func)
+        future = self._pool.submit(func)
         if callback is not None:
             future.add_done_callback(callback)
         return future
 
     def retrieve_result_callback(self, future):
-        return future.result()
+        return self._pool.result(future)
 
     def terminate(self):
-        """Shut the pool down at the end of a call; its workers exit."""
-        if self._executor is not None:
-            self._executor.shutdown(wait=True)
-        self._executor, self._workers = None, ()
+        if self._pool is not None:
+            self._pool.close()
+        self._pool = None
         self.reset_batch_stats()
 
     def abort_everything(self, ensure_ready=True):
-        """Stop the workers now (SIGTERM) and join them."""
-        executor, workers = self._executor, self._workers
-        self._executor, self._workers = None, ()
-        for process in workers:
-            if process.is_alive():
-                process.terminate()
-        for process in workers:
-            process.join()
-        if executor is not None:
-            executor.shutdown(wait=True, cancel_futures=True)
+        if self._pool is not None:
+            self._pool.stop()
+        self._pool = None
         if ensure_ready:
             self.configure(n_jobs=self.parallel.n_jobs, parallel=self.parallel)

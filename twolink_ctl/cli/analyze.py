@@ -274,8 +274,6 @@ def run_command(args, parser, argv):
             matplotlib.use("Agg")
         jobs, groups = _workers_for(args, laws)
         parallel = jobs > 1
-        if parallel:
-            share_state_space_systems()
         # With fewer laws than workers, a worker would wait while a law's
         # simulation check runs: it is made beside the figures instead.
         apart = parallel and len(laws) < jobs and args.simulation_check
@@ -306,8 +304,8 @@ def run_command(args, parser, argv):
         console.progress.restart()
         with results_in_stages(analyse_law, tasks, follow_up, jobs, draws=not args.no_plots,
                                progress=common.laws_progress(console, laws),
-                               first_share=1.0 if args.no_plots else _ANALYSIS_SHARE) \
-                as outcomes:
+                               first_share=1.0 if args.no_plots else _ANALYSIS_SHARE,
+                               reducers=_state_space_reducer()) as outcomes:
             for law, is_checked, ((result, error, law_notes), writers) in zip(laws, checked,
                                                                                 outcomes):
                 if is_checked and result is not None:   # check_law's value comes first
@@ -356,19 +354,16 @@ def _in_order(figures, law):
                                                       len(order)))
 
 
-def share_state_space_systems():
-    """Let state-space systems travel between processes.
+def _state_space_reducer():
+    """How state-space systems travel between this command's processes.
 
     python-control's :class:`~control.StateSpace` holds functions made on
     the fly, which cannot be pickled; an analysis holds several.  Each
-    travels as its matrices and signal names instead, rebuilt on arrival;
-    only pickling between this command's processes is affected.
+    travels as its matrices and signal names instead, rebuilt on arrival.
     """
-    from multiprocessing.reduction import ForkingPickler
-
     import control
 
-    ForkingPickler.register(control.StateSpace, _reduce_state_space)
+    return {control.StateSpace: _reduce_state_space}
 
 
 def _reduce_state_space(system):

@@ -21,7 +21,7 @@
 - ``run.json`` is written once, atomically, at the end, with a true
   ``status``: ``"ok"``, ``"diverged"``, ``"failed"`` or ``"interrupted"``.
   Until then the previous run's complete record stays as it was; a run
-  stopped before it had anything to say (no file, no outcome) leaves it.
+  that ends in any other way than a usage error replaces it.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ import json
 import math
 import os
 import platform
+import stat as _stat
 import tempfile
 import time
 from pathlib import Path
@@ -234,10 +235,7 @@ class OutputRun:
             return
         lock_path = self.path / LOCK_NAME
         while True:
-            try:
-                fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666)
-            except OSError as err:
-                raise self._unwritable(err) from None
+            fd = self._open_lock(lock_path)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -254,7 +252,7 @@ class OutputRun:
             # The run before may have removed the file between our open and
             # our lock: then we hold a lock on nothing, and try again.
             try:
-                same = os.path.samestat(os.fstat(fd), os.stat(lock_path))
+                same = os.path.samestat(os.fstat(fd), os.stat(lock_path, follow_symlinks=False))
             except FileNotFoundError:
                 same = False
             if same:
@@ -275,15 +273,37 @@ class OutputRun:
             self._release_lock()
             raise self._unwritable(err) from None
 
-    def _take_over(self, stale):
-        """Remove the temporary files of a killed run that left its lock behind."""
-        token = stale.get("token") if isinstance(stale, dict) else None
-        if not isinstance(token, str):
-            return
+    def _open_lock(self, lock_path):
+        """The lock file, opened for writing only if it is a plain file of the folder's.
+
+        A symbolic or hard link planted in its place would make the run
+        overwrite the file it points to, outside the folder.
+        """
         try:
-            removed = files.remove_temporaries(self.path, token)
-        except ValueError:
-            removed = []
+            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK,
+                         0o666)
+        except OSError as err:
+            if err.errno != errno.ELOOP:
+                raise self._unwritable(err) from None
+            fd = None
+        if fd is not None:
+            stat = os.fstat(fd)
+            if _stat.S_ISREG(stat.st_mode) and stat.st_nlink == 1:
+                return fd
+            os.close(fd)
+        raise UsageError(f"output folder {str(self.path)!r}: {LOCK_NAME} is not a plain "
+                         "file of its own (a link?); remove it if no run is using the folder")
+
+    def _take_over(self, stale):
+        """Remove the temporary files of a killed run that left its lock behind.
+
+        Only a token of the form this package writes names files to remove:
+        a planted lock must not make the run delete anyone's files.
+        """
+        token = stale.get("token")
+        if not files.is_run_token(token):
+            return
+        removed = files.remove_temporaries(self.path, token)
         who = f"process {stale.get('pid')}" if stale.get("pid") else "a run"
         self.notes.append(
             f"output folder {self.path} was left locked by {who}, which is gone; "
@@ -380,19 +400,13 @@ class OutputRun:
             except OSError:
                 continue
 
-    @property
-    def has_something_to_say(self):
-        """True once a file was written or tried, or a law has an outcome."""
-        return bool(self.writer.written or self.writer.problems or self.outcomes)
-
     def __exit__(self, kind, error, traceback):
         usage = isinstance(error, (UsageError, ParameterError))
         with signals_deferred():
             try:
                 if self.status is None and error is not None and not usage:
                     self._adopt_unreported_files()
-                    if self.has_something_to_say:
-                        self._write_record(ending=error)
+                    self._write_record(ending=error)
             finally:
                 self._token_context.__exit__(None, None, None)
                 files.remove_temporaries(self.path, self.token)

@@ -17,8 +17,8 @@ it and one of these exit statuses:
 
 130, 143 and 129 are 128 plus the signal's number, what a shell reports for
 a program that the signal killed.  Inside :func:`run`, each of the three
-signals raises :class:`Interrupted` in the main thread, so that the same
-clean-up runs for all of them: worker processes are stopped and joined,
+signals raises :class:`Interrupted` in the main thread at the command's next
+step (:func:`check_stop`), so that the same clean-up runs for all of them: worker processes are stopped and joined,
 the run's temporary files removed, its record written (see
 :mod:`twolink_ctl.cli.output`).  A signal that the parent process set to be
 ignored (``nohup``, a background job of a non-interactive shell) stays
@@ -28,7 +28,6 @@ ignored.
 from __future__ import annotations
 
 import contextlib
-import os
 import signal
 import sys
 import threading
@@ -36,12 +35,13 @@ import warnings
 
 from .._startup import restore_interrupts
 from ..errors import ParameterError, SimulationError
-from ..worker_signals import STOP_SIGNALS
+from ..forked import STOP_SIGNALS
 from .console import silence_stdout
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED",
            "EXIT_TERMINATED", "EXIT_HANGUP", "STOP_SIGNALS", "UsageError",
-           "Interrupted", "run", "signals_deferred", "say_error"]
+           "Interrupted", "run", "signals_deferred", "check_stop", "stops_at_once",
+           "say_error"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_INTERRUPTED = 128 + signal.SIGINT                       # 130
@@ -77,100 +77,101 @@ class Interrupted(KeyboardInterrupt):
         self.words = _WORDS.get(signal.Signals(self.signum).name, "stopped")
 
 
-class _Signals:
-    """The stop signals' handler, and whether it may raise now."""
+class _Stops:
+    """The stop signals' handler: it notes the first signal; raising is left
+    to :func:`check_stop`, at a step where an exception cannot be lost.
+
+    (A handler that raises while Python runs a finalizer or a weakref
+    callback, which matplotlib's caches run all the time, has its exception
+    printed and swallowed.)  Where this process only waits for others (a
+    sweep's workers, a Dask cluster), :func:`stops_at_once` lets the handler
+    raise at once.
+    """
 
     def __init__(self):
-        self.stopping = False   # a stop is under way: later signals are ignored
-        self.deferring = 0      # inside signals_deferred(): note, do not raise
-        self.pending = None
-        self.again = None       # a swallowed stop, sent again (_stop_again)
+        self.signum = None     # the first stop signal that came
+        self.raised = False    # Interrupted raised: later signals are ignored
+        self.deferring = 0     # inside signals_deferred(): never raise
+        self.at_once = 0       # inside stops_at_once(): raise in the handler
 
     def __call__(self, signum, frame):
-        if self.stopping:
-            return
-        if self.deferring:
-            self.pending = self.pending or signum
-            return
-        self.stopping = True
-        raise Interrupted(signum)
+        if self.signum is None:
+            self.signum = signum
+        if self.at_once and not self.deferring:
+            self.check()
+
+    def check(self):
+        if self.signum is not None and not self.raised and not self.deferring:
+            self.raised = True
+            raise Interrupted(self.signum)
 
 
-_handler = _Signals()
+_stops = _Stops()
 
 
 @contextlib.contextmanager
 def _stop_signals():
-    """Within the block, each stop signal raises :class:`Interrupted` once.
+    """Within the block, the stop signals are noted by a :class:`_Stops`.
 
     A signal whose disposition is SIG_IGN is left ignored.  The previous
     handlers are put back at the end.  Outside the main thread, where
     Python cannot install handlers, this does nothing.
     """
-    global _handler
+    global _stops
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield _stops
         return
-    outer, _handler = _handler, _Signals()
-    previous = {}
-    for signum in STOP_SIGNALS:
-        current = signal.getsignal(signum)
-        if current == signal.SIG_IGN:
-            continue
-        previous[signum] = signal.signal(signum, _handler)
-    outer_hook, sys.unraisablehook = sys.unraisablehook, _stop_again(sys.unraisablehook)
+    outer, _stops = _stops, _Stops()
+    previous = {signum: signal.signal(signum, _stops) for signum in STOP_SIGNALS
+                if signal.getsignal(signum) != signal.SIG_IGN}
     try:
-        yield _handler
+        yield _stops
     finally:
-        _handler.stopping = True
-        if _handler.again is not None:   # the run is over: nothing left to stop
-            _handler.again.cancel()
+        _stops.raised = True
         for signum, handler in previous.items():
             signal.signal(signum, signal.SIG_DFL if handler is None else handler)
-        sys.unraisablehook = outer_hook
-        _handler = outer
+        _stops = outer
 
 
-def _stop_again(hook):
-    """An unraisable-exception hook that does not let a stop be lost.
+def check_stop():
+    """Raise :class:`Interrupted` if a stop signal came (once per run).
 
-    A signal handler that raises while Python runs a finalizer or a weakref
-    callback (matplotlib's caches drop figures all the time) has its
-    exception printed and swallowed: the stop would be lost.  This hook
-    keeps it quiet and sends the same signal again from another thread, so
-    that it arrives once the finalizer is over.
+    Called between the steps of a command: the solver's progress reports,
+    a pool's polls, each file written.
     """
-    def handle(unraisable):
-        stop = unraisable.exc_value
-        if not isinstance(stop, Interrupted):
-            return hook(unraisable)
-        _handler.stopping = False   # it stopped nothing: let it come again
-        _handler.again = threading.Timer(0.01, os.kill, (os.getpid(), stop.signum))
-        _handler.again.start()
-        return None
+    _stops.check()
 
-    return handle
+
+@contextlib.contextmanager
+def stops_at_once():
+    """Within the block, a stop signal raises :class:`Interrupted` at once.
+
+    For waits on other processes or machines, which have no steps of this
+    process's own to check at.
+    """
+    _stops.at_once += 1
+    try:
+        _stops.check()
+        yield
+    finally:
+        _stops.at_once -= 1
 
 
 @contextlib.contextmanager
 def signals_deferred():
-    """Hold back stop signals while the block runs; act on them after it.
+    """Never raise for a stop signal while the block runs; act on it after it.
 
     For the few steps that must not be cut in half: writing the run's
     record, removing its temporary files, stopping worker processes.  A
     signal that arrived meanwhile raises :class:`Interrupted` at the end of
     the block (unless another exception is already on its way).
     """
-    handler = _handler
-    handler.deferring += 1
+    _stops.deferring += 1
     try:
         yield
     finally:
-        handler.deferring -= 1
-    if not handler.deferring and handler.pending is not None and not handler.stopping:
-        signum, handler.pending = handler.pending, None
-        handler.stopping = True
-        raise Interrupted(signum)
+        _stops.deferring -= 1
+    _stops.check()
 
 
 def say_error(prog, text):
@@ -197,15 +198,17 @@ def run(parser, body, argv=None):
     is not an error.  No traceback reaches the user.
     """
     restore_interrupts()   # from here on, SIGINT is handled below
-    with _stop_signals() as handler:
+    with _stop_signals() as stops:
         try:
             try:
                 args = parser.parse_args(argv)
-                return body(args)
+                status = body(args)
+                stops.check()   # a signal that came during the last step
+                return status
             finally:
                 # The body has ended: a signal now would only cut the
                 # message about its ending in half.
-                handler.stopping = True
+                stops.raised = True
         except SystemExit as exit:
             return exit.code if isinstance(exit.code, int) else EXIT_USAGE
         except (ParameterError, UsageError) as err:

@@ -1,0 +1,309 @@
+"""Hostile cases for the three commands and the API: signals to the process
+group, laws that end their worker, failed forks, planted locks, silent Dask
+peers, laws that raise, bad API arguments.
+
+The signal cases start the real entry point in a session of its own
+(``start_new_session=True``) and signal the whole group (``os.killpg``),
+as ``timeout``, ``kill -- -PGID`` and systemd do; then check the exit
+status, the one line on stderr, that no process of the group is left, that
+the folder holds no debris and a true record.
+"""
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+import twolink_ctl as tc
+from twolink_ctl import forked
+from twolink_ctl.cli import output
+
+pytestmark = pytest.mark.skipif(os.name != "posix", reason="POSIX processes and signals")
+
+QUICK = ["--tf", "0.3", "--samples", "16", "--no-plots"]
+
+EXIT_FOR = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
+WORDS = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated (SIGTERM)",
+         signal.SIGHUP: "stopped: the terminal hung up (SIGHUP)"}
+
+
+_started = []
+
+
+@pytest.fixture(autouse=True)
+def _nothing_left_running():
+    yield
+    while _started:   # a test that failed half-way: its command is killed
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(_started.pop().pid, signal.SIGKILL)
+
+
+def command(module, *argv, cwd):
+    """``python -m twolink_ctl.MODULE ARGV`` in a session of its own."""
+    _started.append(subprocess.Popen([sys.executable, "-m", f"twolink_ctl.{module}", *map(str, argv)],
+                            cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True,
+                            env={**os.environ, "MPLBACKEND": "Agg"}))
+    return _started[-1]
+
+
+def finished(process, timeout=60):
+    """``(status, stdout, stderr)``; the whole group is killed if it hangs."""
+    try:
+        stdout, stderr = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        stdout, stderr = process.communicate()
+        raise AssertionError(f"hung; stderr so far: {stderr!r}") from None
+    return process.returncode, stdout, stderr
+
+
+def group(pgid):
+    """The live processes of process group `pgid` (zombies are not counted)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+def wait_for(condition, timeout=60):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return
+        time.sleep(0.05)
+    raise AssertionError("timed out")
+
+
+def no_debris(folder):
+    left = [p.name for p in Path(folder).iterdir() if p.name.startswith(".")]
+    assert left == []
+
+
+def record(folder):
+    return json.loads((Path(folder) / "run.json").read_text())
+
+
+def law_file(tmp_path, body, name="hostile.py"):
+    """``FILE.py:law``: a PD law whose torque first runs `body` (indented by 4)."""
+    path = tmp_path / name
+    path.write_text("import multiprocessing, os, sys\n"
+                    "import twolink_ctl as tc\n\n"
+                    "def torque(signals, model, gains):\n"
+                    + textwrap.indent(textwrap.dedent(body), "    ")
+                    + "    return gains.kp * signals['e'] + gains.kv * signals['de']\n\n"
+                    "law = tc.Law('hostile', torque, reads=('e', 'de'))\n")
+    return f"{path}:law"
+
+
+# -- 1: a signal to the whole group while a worker idles ---------------------------------
+
+@pytest.mark.parametrize("module,argv", [
+    ("simulate", ["--law", "pid", "--tf", "100", "--samples", "101"]),
+    ("analyze", ["--law", "pid", "--times", "400"]),
+], ids=["simulate", "analyze"])
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP],
+                         ids=["TERM", "INT", "HUP"])
+def test_1_a_signal_to_the_group_with_an_idle_worker(tmp_path, module, argv, signum):
+    # One law, two workers: one of them has nothing to do when the signal comes.
+    process = command(module, *argv, "--jobs", "2", "--out", "r", cwd=tmp_path)
+    wait_for(lambda: len(group(process.pid)) == 3 and (tmp_path / "r").exists())
+    time.sleep(0.3)
+    os.killpg(process.pid, signum)
+    status, _, stderr = finished(process)
+    assert status == EXIT_FOR[signum]
+    assert stderr == f"python -m twolink_ctl.{module}: {WORDS[signum]}\n"
+    assert group(process.pid) == []
+    no_debris(tmp_path / "r")
+    assert record(tmp_path / "r")["status"] == "interrupted"
+
+
+# -- 2: a law that ends its worker -------------------------------------------------------
+
+@pytest.mark.parametrize("ending", ["sys.exit(3)", "os._exit(0)", "os.kill(os.getpid(), 9)"])
+def test_2_a_law_that_ends_its_worker_is_one_line_and_exit_1(tmp_path, ending):
+    law = law_file(tmp_path, f"if multiprocessing.parent_process():   # in a worker\n"
+                             f"    {ending}\n")
+    process = command("simulate", "--law", law, "--law", "ct", *QUICK, "--jobs", "2",
+                      "--out", "r", cwd=tmp_path)
+    status, _, stderr = finished(process)
+    assert status == 1
+    assert len(stderr.splitlines()) == 1, stderr
+    assert "worker process" in stderr
+    assert group(process.pid) == []
+    no_debris(tmp_path / "r")
+    assert record(tmp_path / "r")["status"] == "failed"
+
+
+# -- 3: workers capped by the tasks; a fork that fails -----------------------------------
+
+def test_3_never_more_workers_than_points(monkeypatch):
+    if not forked.fork_is_safe():
+        pytest.skip("workers are forked only on Linux with no other thread")
+    started = []
+    real = forked.WorkerPool.__init__
+
+    def counted(self, processes, *args, **kwargs):
+        started.append(processes)
+        real(self, processes, *args, **kwargs)
+
+    monkeypatch.setattr(forked.WorkerPool, "__init__", counted)
+    short = tc.Scenario().replace(tf=0.2, samples=11)
+    result = tc.sweep("pid", {"ki": [0, 1]}, short, n_jobs=1000, backend="fork")
+    assert started == [2] and len(result) == 2
+
+
+def test_3_a_fork_that_fails_is_one_line_and_leaves_no_worker():
+    if not forked.fork_is_safe():
+        pytest.skip("workers are forked only on Linux with no other thread")
+    # In a child, so that the patched fork and the limit stay there.
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read)
+        message = "no error"
+        try:
+            real, forks = os.fork, []
+
+            def fork():
+                if len(forks) == 3:
+                    raise BlockingIOError(11, "Resource temporarily unavailable")
+                forks.append(1)
+                return real()
+
+            os.fork = fork
+            tc.sweep("pid", {"ki": range(8)}, tc.Scenario().replace(tf=0.2, samples=11),
+                     n_jobs=8, backend="fork")
+        except tc.SimulationError as err:
+            message = str(err)
+        except BaseException as err:  # noqa: BLE001 - the test reads it
+            message = f"{type(err).__name__}: {err}"
+        os.write(write, f"{message}\n{len(forked.multiprocessing.active_children())}".encode())
+        os._exit(0)
+    os.close(write)
+    with os.fdopen(read) as stream:
+        message, children = stream.read().splitlines()
+    os.waitpid(pid, 0)
+    assert message == ("cannot start 8 worker processes: Resource temporarily unavailable "
+                       "(ask for fewer jobs)")
+    assert children == "0"
+
+
+def test_3_a_process_limit_on_the_command_is_one_line(tmp_path):
+    if os.geteuid() == 0:
+        pytest.skip("RLIMIT_NPROC does not bind root (the machine runs the tests as root)")
+    import resource
+
+    used = len([p for p in Path("/proc").iterdir() if p.name.isdigit()])
+
+    def limited():
+        resource.setrlimit(resource.RLIMIT_NPROC, (used + 3, used + 3))
+
+    process = subprocess.Popen(
+        [sys.executable, "-m", "twolink_ctl.sweep", "--ki", "0,100", *QUICK, "--jobs", "64",
+         "--out", "r"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, start_new_session=True, preexec_fn=limited)
+    status, _, stderr = finished(process)
+    assert status in (0, 1) and len(stderr.splitlines()) <= 1
+    assert group(process.pid) == []
+
+
+# -- 7: a planted lock -------------------------------------------------------------------
+
+def test_7_a_symlinked_lock_is_refused_and_its_target_untouched(tmp_path):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("my notes\n")
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / output.LOCK_NAME).symlink_to(notes)
+    status, stdout, stderr = finished(command("simulate", "--law", "ct", *QUICK,
+                                              "--out", "r", cwd=tmp_path))
+    assert status == 2 and stdout == ""
+    assert stderr.splitlines()[-1].endswith(
+        f"{output.LOCK_NAME} is not a plain file of its own (a link?); remove it if "
+        "no run is using the folder")
+    assert notes.read_text() == "my notes\n"
+
+
+def test_7_a_hard_linked_lock_is_refused_and_its_target_untouched(tmp_path):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("my notes\n")
+    (tmp_path / "r").mkdir()
+    os.link(notes, tmp_path / "r" / output.LOCK_NAME)
+    status, _, stderr = finished(command("simulate", "--law", "ct", *QUICK,
+                                         "--out", "r", cwd=tmp_path))
+    assert status == 2 and "is not a plain file of its own" in stderr
+    assert notes.read_text() == "my notes\n"
+
+
+@pytest.mark.parametrize("token", ["", "x", ".*", 42])
+def test_7_a_planted_stale_lock_removes_no_one_elses_file(tmp_path, token):
+    folder = tmp_path / "r"
+    folder.mkdir()
+    (folder / output.LOCK_NAME).write_text(json.dumps({"pid": 1, "token": token}))
+    others = [folder / ".ct.csv..part", folder / ".notes.x.part", folder / ".a.1-0badf00d.part"]
+    for path in others:
+        path.write_text("someone else's")
+    status, _, _ = finished(command("simulate", "--law", "ct", *QUICK, "--out", "r",
+                                    cwd=tmp_path))
+    assert status == 0
+    assert all(path.read_text() == "someone else's" for path in others)
+
+
+# -- 5 and 11: a Dask peer that accepts and never answers, or answers nonsense -----------
+
+def _peer(reply):
+    """A listening socket on 127.0.0.1 that accepts, sends `reply`, and then sleeps."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    held = []
+
+    def serve():
+        while True:
+            try:
+                connection, _ = server.accept()
+            except OSError:
+                return
+            held.append(connection)
+            if reply:
+                connection.sendall(reply)
+
+    threading.Thread(target=serve, daemon=True).start()
+    return server, held
+
+
+@pytest.mark.parametrize("reply", [b"", b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\n\r\nok",
+                                   (1).to_bytes(8, "little") + (2 ** 62).to_bytes(8, "little")],
+                         ids=["silent", "http", "huge-frame"])
+def test_5_11_a_peer_that_is_no_scheduler_is_one_line_exit_2_within_the_timeout(
+        tmp_path, reply):
+    pytest.importorskip("distributed")
+    server, _ = _peer(reply)
+    try:
+        started = time.monotonic()
+        process = command("sweep", "--ki", "0,100", *QUICK, "--dask",
+                          f"tcp://127.0.0.1:{server.getsockname()[1]}", "--dask-timeout", "2",
+                          "--out", "r", cwd=tmp_path)
+        status, stdout, stderr = finished(process, timeout=60)
+        took = time.monotonic() - started
+    finally:
+        server.close()
+    assert status == 2, stderr
+    assert len(stderr.splitlines()) == 2 and "no Dask scheduler answers there" in stderr
+    assert took < 15
+    assert not (tmp_path / "r").exists()
