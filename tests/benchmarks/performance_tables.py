@@ -8,6 +8,8 @@ the page and the committed JSON agree).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 #: Issue 10's targets, shown beside the measured figures.
 TARGETS = {
     "simulate": "<= 3x (stretch 1.5x)",
@@ -172,4 +174,142 @@ def markdown(results):
              *([accurate_line(results["accurate"])] if "accurate" in results else []),
              "### The command line\n", cli_table(results["cli"]),
              "### Sweeps\n", sweep_line(results["sweep"])]
+    if "ensemble" in results:
+        parts += ["### Ensembles\n", ensemble_markdown(results["ensemble"])]
     return "\n".join(parts)
+
+
+# -- ensembles ----------------------------------------------------------------
+
+def number(value, digits=3):
+    """A number for a table cell: `digits` significant figures, a true minus sign."""
+    text = f"{value:.{digits}g}"
+    return text.replace("-", "\u2212") if not text.startswith("e") else text
+
+
+def span(figure, scale=1.0, digits=3):
+    """``min to max`` of a spread, for the prose beside a table."""
+    return f"{number(figure['min'] * scale, digits)} to {number(figure['max'] * scale, digits)}"
+
+
+def ensemble_machine_line(section):
+    m = section["machine"]
+    cores = m["cores"] or 1
+    loaded = section["load_before"] is not None and section["load_before"] > 0.5 * cores
+    state = ("loaded: other work was running, so the absolute times are high; the ratios "
+             "are formed within this run" if loaded else "quiet")
+    return (f"Measured {section['date']} {section.get('time', '')} on {m['platform']}, "
+            f"{m['cores']} cores; Python {m['python']}, NumPy {m['numpy']}, SciPy "
+            f"{m['scipy']}, python-control {m['control']}, twolink_ctl {m['twolink_ctl']}"
+            + (f", Drake {section['drake']['version']}" if "version" in section["drake"]
+               else "")
+            + f".  Load average {section['load_before']} before, {section['load_after']} "
+              f"after ({cores} cores): {state}."
+            + ("  `--quick`: a smoke run, not figures to quote." if section["quick"] else "")
+            + "\n")
+
+
+def ensemble_markdown(section):
+    """The ensemble section (run.py --ensemble) in Markdown."""
+    mc, sweep = section["monte_carlo"], section["sweep"]
+    parts = [ensemble_machine_line(section)]
+    parts.append("#### The Monte Carlo study\n")
+    parts.append(
+        f"{mc['members']:,} arms of `pid` (m1, m2, a1, a2 each within \u00b120 % of Lewis's, "
+        f"the controller believing Lewis's arm), 10 s each, as one batch on one core: "
+        f"**{number(mc['batch_s'])} s**, every checked member within "
+        f"{mc['max_error_vs_own_runs_rad']:.1e} rad of its own `tc.simulate` (DOP853, rtol = "
+        f"atol = {mc['tol']:.0e} per member).  Today's per-run sweep (`tc.sweep`, one worker) "
+        f"took {number(sweep['timed_s'])} s for the first {sweep['timed_points']} of them, "
+        f"{number(sweep['per_point_s'] * 1e3)} ms a run: {number(sweep['all_points_s'])} s "
+        f"for all at that rate, **{number(mc['speedup_over_sweep'])}\u00d7** the batch's "
+        "time.\n")
+    drake = section["drake"]
+    loop = drake.get("loop")
+    if loop:
+        parts.append(
+            f"Drake's loop at equal error: {drake['version']}'s {loop['integrator']} at "
+            f"accuracy {loop['accuracy']:.0e} ({loop['mode']}), the cheapest Drake setting "
+            f"whose error against the closed form ({loop['drake_error_rad']:.1e} rad) is no "
+            f"larger than the batch's ({loop['batch_error_rad']:.1e} rad), took "
+            f"{number(loop['wall_s'])} s for {loop['runs']} runs: "
+            f"{number(loop['loop_s'])} s for {loop['members']:,}, against "
+            f"{number(loop['batch_s'])} s for the batch of {loop['members']:,} "
+            f"(**{number(loop['speedup'])}\u00d7**).\n")
+    elif "missing" in drake:
+        parts.append(f"Drake: {drake['missing']}.\n")
+    parts.append("#### Cost against the number of members\n")
+    rows = [[f"{row['members']:,}", number(row["wall_s"]["median"]),
+             number(row["per_member_ms"]), f"{row['max_error_vs_own_runs_rad']:.1e}",
+             row["checked_members"]] for row in section["scaling"]]
+    parts.append(table(["members", "wall time [s]", "per member [ms]",
+                        "max error vs own runs [rad]", "members checked"], rows))
+    parts.append("Chunks of one batch of "
+                 f"{section['chunks'][0]['members']:,} members:\n")
+    parts.append(table(["chunk [members]", "wall time [s]", "per member [ms]"],
+                       [[f"{row['chunk']:,}", number(row["wall_s"]),
+                         number(row["per_member_ms"])] for row in section["chunks"]]))
+    parts.append("The batch's own tolerance, 1,000 members of the Monte Carlo study:\n")
+    parts.append(table(["method", "rtol = atol", "wall time [s]", "RHS calls",
+                        "max error vs own runs [rad]"],
+                       [[row["method"], f"{row['rtol']:.0e}", number(row["wall_s"]["median"]),
+                         row["rhs_calls"], f"{row['max_error_vs_own_runs_rad']:.1e}"]
+                        for row in section["precision"]]))
+    same = section["same_law"]
+    parts.append("#### Against Drake, the same law at the same error\n")
+    parts.append("Full computed torque with PID (`M(q)(ddq_d + Kv de + Kp e + Ki eps) + "
+                 "V + G`, Drake's `InverseDynamicsController`), exact model; error in q "
+                 "against the closed form of the error's linear dynamics, 1,000 samples "
+                 "over 10 s.\n")
+    rows = [["`tc.simulate`", row["method"], f"{row['tol']:.0e}",
+             number(row["wall_s"]["median"] * 1e3), row["rhs_calls"],
+             f"{row['max_error_rad']:.1e}"] for row in same["tc_simulate"]]
+    rows += [[f"batch of {row['members']:,}, per member", row["method"], f"{row['tol']:.0e}",
+              number(row["wall_s"] / row["members"] * 1e3), row["rhs_calls"],
+              f"{row['max_error_rad']:.1e}"] for row in same["batch"]]
+    for row in drake.get("table", []):
+        rows.append([f"Drake, {row['mode']}", row["integrator"], f"{row['accuracy']:.0e}",
+                     number(row["wall_s"]["median"] * 1e3), row["derivative_evaluations"],
+                     f"{row['max_error_rad']:.1e}"])
+    parts.append(table(["run", "integrator", "accuracy (rtol = atol)", "wall time [ms]",
+                        "derivative evaluations", "max error [rad]"], rows))
+    if drake.get("table"):
+        parts.append("Drake's *samples* runs stop the simulator at every sample (what a "
+                     "logger publishing at the sample period does); its *dense* runs "
+                     "advance once and read the samples from the integrator's dense output. "
+                     "A batch's derivative evaluations are calls of the whole batch.\n")
+    return "\n".join(parts)
+
+
+def ensemble_plot(section, path):
+    """Wall time and time per member against N, log-log (docs/images)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = section["scaling"]
+    members = [row["members"] for row in rows]
+    wall = [row["wall_s"]["median"] for row in rows]
+    per = [row["per_member_ms"] for row in rows]
+    figure, axes = plt.subplots(1, 2, figsize=(9, 3.6), constrained_layout=True)
+    axes[0].loglog(members, wall, "o-", label="batch")
+    sweep = section["sweep"]["per_point_s"]
+    axes[0].loglog(members, [sweep * n for n in members], "--", color="0.5",
+                   label="per-run sweep (its rate)")
+    loop = section["drake"].get("loop")
+    if loop:
+        axes[0].loglog(members, [loop["wall_s"] / loop["runs"] * n for n in members], ":",
+                       color="C3", label="Drake loop (its rate)")
+    axes[0].set(xlabel="members N", ylabel="wall time [s]", title="cost of N runs")
+    axes[0].legend(frameon=False)
+    axes[1].loglog(members, per, "o-")
+    axes[1].set(xlabel="members N", ylabel="time per member [ms]", title="cost per member")
+    for axis in axes:
+        axis.grid(True, which="both", alpha=0.3)
+    figure.suptitle(f"pid, 10 s runs, one core ({section['date']}, load "
+                    f"{section['load_before']})", fontsize=9)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
