@@ -98,11 +98,16 @@ def test_a_law_from_a_file_runs_and_matches_a_flat_integration(law_file, tmp_pat
     assert header[:3] == ["t", "q1", "q2"]
     np.testing.assert_allclose(columns[1:3], flat_half_coriolis(columns[0]), rtol=0,
                                atol=1e-9)
-    # The record names the file, so that --model run.json runs it again.
+    # The record names the file; --model run.json runs it again only when
+    # --law names it too (a record never runs a file the user did not name).
     record = json.loads((out / "run.json").read_text())
     assert record["laws"] == [f"{law_file.resolve()}:law"]
     again = tmp_path / "again"
-    assert run(simulate_main, "--model", out / "run.json", "--no-plots", "--out", again)[0] == 0
+    status, _, stderr = run(simulate_main, "--model", out / "run.json", "--no-plots",
+                            "--out", again)
+    assert status == 2 and f"give --law {law_file.resolve()}:law" in stderr
+    assert run(simulate_main, "--model", out / "run.json", "--law", f"{law_file}:law",
+               "--no-plots", "--out", again)[0] == 0
     assert (again / "half-coriolis.csv").read_bytes() == \
         (out / "half-coriolis.csv").read_bytes()
 

@@ -21,6 +21,7 @@ import stat
 from pathlib import Path
 
 from .errors import ParameterError
+from .parameters import PARAMETERS, section_keys
 from .trajectories import file_keys, trajectory_class
 from .validation import finite_vector, suggest
 
@@ -43,16 +44,17 @@ MAX_DIGITS = 100
 
 ARM_KEYS = ("m1", "m2", "a1", "a2", "g", "payload", "viscous", "coulomb")
 
-#: Sections and their keys; ``trajectory`` keys depend on its ``kind``.
+#: Sections and their keys; ``trajectory`` keys depend on its ``kind``.  The
+#: numbers' keys come from their declarations (:data:`~twolink_ctl.parameters.PARAMETERS`).
 SCHEMA = {
     "arm": ARM_KEYS,
     "model": ARM_KEYS,
     "trajectory": ("kind", "amplitude", "period"),
-    "gains": ("kp", "kv", "ki"),
+    "gains": section_keys("gains"),
     "initial_state": ("q", "dq"),
-    "simulation": ("tf", "samples", "method", "rtol", "atol", "max_steps"),
-    "actuators": ("tau_max", "anti_windup", "backcalc_gain"),
-    "controller": ("sample_period", "compute_delay"),
+    "simulation": ("method",) + section_keys("simulation"),
+    "actuators": ("tau_max", "anti_windup") + section_keys("actuators"),
+    "controller": section_keys("controller"),
 }
 
 #: Sections that may be left out, and keys that may be left out of a section
@@ -60,19 +62,14 @@ SCHEMA = {
 OPTIONAL_SECTIONS = {"model", "actuators", "controller"}
 OPTIONAL_KEYS = {"arm": set(ARM_KEYS), "model": set(ARM_KEYS),
                  "trajectory": {"kind"}, "simulation": {"max_steps"},
-                 "actuators": {"tau_max", "anti_windup", "backcalc_gain"},
+                 "actuators": set(SCHEMA["actuators"]),
                  "controller": {"compute_delay"}}
 
 # Scenario fields whose model-file key has another name.
 FILE_KEYS = {
-    "kp": "gains.kp", "kv": "gains.kv", "ki": "gains.ki",
-    "tf": "simulation.tf", "samples": "simulation.samples",
-    "method": "simulation.method", "rtol": "simulation.rtol",
-    "atol": "simulation.atol", "max_steps": "simulation.max_steps",
-    "tau_max": "actuators.tau_max", "anti_windup": "actuators.anti_windup",
-    "backcalc_gain": "actuators.backcalc_gain",
-    "sample_period": "controller.sample_period", "compute_delay": "controller.compute_delay",
-    "x0": "initial_state",
+    **{p.name: p.key for p in PARAMETERS.values() if p.section not in ("arm", "model")},
+    "method": "simulation.method", "tau_max": "actuators.tau_max",
+    "anti_windup": "actuators.anti_windup", "x0": "initial_state",
 }
 
 

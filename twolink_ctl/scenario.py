@@ -62,7 +62,8 @@ from .dynamics import ARM_FIELDS, ArmParams
 from .errors import ParameterError
 from .laws import Gains
 from .trajectories import Sinusoid, is_trajectory, trajectory_from_dict
-from .validation import bounded_number, finite_number, finite_vector, suggest, whole_number
+from .parameters import PARAMETERS
+from .validation import bounded_number, finite_number, finite_vector, suggest
 
 __all__ = ["Scenario", "SOLVER_METHODS", "DEFAULT_METHOD", "DEFAULT_RTOL",
            "DEFAULT_ATOL", "MATLAB_ODE23", "STATE_LIMIT", "MAX_SAMPLES",
@@ -89,7 +90,7 @@ STATE_LIMIT = 1.0e3
 
 #: Upper bound on ``samples``: each sample stores ~16 signals of 8 bytes, so
 #: this caps a run's output near 130 MB.
-MAX_SAMPLES = 1_000_000
+MAX_SAMPLES = int(PARAMETERS["samples"].high)
 
 #: Default budget of right-hand-side calls for one run: ~100 times what
 #: Example 3.4-1 needs at the default tolerances, a minute or so of solver
@@ -97,12 +98,12 @@ MAX_SAMPLES = 1_000_000
 MAX_STEPS = 2_000_000
 
 #: Accepted final times [s].
-TF_RANGE = (1e-6, 1e5)
+TF_RANGE = (PARAMETERS["tf"].low, PARAMETERS["tf"].high)
 
 #: Accepted solver tolerances: below 1e-14 no double-precision solver can
 #: meet them; above 0.1 nothing is computed.
-RTOL_RANGE = (1e-14, 0.1)
-ATOL_RANGE = (1e-14, 1.0)
+RTOL_RANGE = (PARAMETERS["rtol"].low, PARAMETERS["rtol"].high)
+ATOL_RANGE = (PARAMETERS["atol"].low, PARAMETERS["atol"].high)
 
 #: The original MATLAB solution's ``ode23`` settings: ``RK23``, RelTol
 #: 1e-3, AbsTol 1e-6 (MATLAB's defaults).
@@ -119,14 +120,15 @@ ANTI_WINDUP = ("clamp", "backcalc")
 BACKCALC_GAIN = 0.1
 
 #: Shortest sample period of a digital controller [s]: a million samples a second.
-MIN_SAMPLE_PERIOD = 1e-6
+MIN_SAMPLE_PERIOD = PARAMETERS["sample_period"].low
 
 #: Computation delays of a digital controller [samples].
 COMPUTE_DELAYS = (0, 1)
 
 #: Gains' accepted ranges, wide enough for any sensible loop and narrow
 #: enough that every accepted value can be integrated.
-GAIN_RANGES = {"kp": (1e-6, 1e8), "kv": (1e-6, 1e5), "ki": (0.0, 1e10)}
+GAIN_RANGES = {name: (PARAMETERS[name].low, PARAMETERS[name].high)
+               for name in ("kp", "kv", "ki")}
 
 
 @dataclass(frozen=True)
@@ -176,6 +178,9 @@ class Scenario:
     backcalc_gain : float
         Back-calculation gain ``Kb`` [rad/(N m)], in [1e-6, 1e3]; 0.1 by
         default.
+
+    Each number's name, model-file key, unit and range are declared once,
+    in :data:`twolink_ctl.parameters.PARAMETERS`.
     sample_period : float or None
         ``None``: a continuous controller.  Otherwise the period T [s] of a
         digital one: the law is evaluated at t = kT on the state at kT and
@@ -235,8 +240,8 @@ class Scenario:
                 field="trajectory", value=self.trajectory)
         if hasattr(self.trajectory, "for_arm"):
             set_("trajectory", self.trajectory.for_arm(self.arm))
-        for name, (low, high) in GAIN_RANGES.items():
-            set_(name, bounded_number(name, getattr(self, name), low, high))
+        for name in GAIN_RANGES:
+            set_(name, PARAMETERS[name].check(getattr(self, name)))
         Gains(self.kp, self.kv, self.ki)  # the gains' own checks (kp, kv > 0)
         set_("x0", finite_vector("x0", self.x0, 4))
         for i, value in enumerate(self.x0):
@@ -245,15 +250,14 @@ class Scenario:
                     f"x0[{i}] = {value!r} is beyond {STATE_LIMIT:g}",
                     field=f"x0[{i}]", value=value,
                     allowed=f"magnitude below {STATE_LIMIT:g} rad or rad/s")
-        set_("tf", bounded_number("tf", self.tf, *TF_RANGE))
-        set_("samples", whole_number("samples", self.samples, 2, MAX_SAMPLES))
+        for name in ("tf", "samples"):
+            set_(name, PARAMETERS[name].check(getattr(self, name)))
         if self.method not in SOLVER_METHODS:
             raise ParameterError(
                 f"unknown solver method {self.method!r}{suggest(self.method, SOLVER_METHODS)}",
                 field="method", value=self.method, allowed=", ".join(SOLVER_METHODS))
-        set_("rtol", bounded_number("rtol", self.rtol, *RTOL_RANGE))
-        set_("atol", bounded_number("atol", self.atol, *ATOL_RANGE))
-        set_("max_steps", whole_number("max_steps", self.max_steps, 100))
+        for name in ("rtol", "atol", "max_steps"):
+            set_(name, PARAMETERS[name].check(getattr(self, name)))
         if self.tau_max is not None:
             limits = finite_vector("tau_max", self.tau_max, 2)
             set_("tau_max", tuple(bounded_number(f"tau_max[{i}]", v, *TAU_MAX_RANGE, "N m")
@@ -268,16 +272,11 @@ class Scenario:
                 raise ParameterError("anti_windup needs a torque limit tau_max: without "
                                      "one nothing winds up", field="anti_windup",
                                      value=self.anti_windup)
-        set_("backcalc_gain", bounded_number("backcalc_gain", self.backcalc_gain,
-                                             1e-6, 1e3, "rad/(N m)"))
+        set_("backcalc_gain", PARAMETERS["backcalc_gain"].check(self.backcalc_gain))
         if self.sample_period is not None:
-            set_("sample_period", bounded_number("sample_period", self.sample_period,
-                                                 MIN_SAMPLE_PERIOD, self.tf, "s"))
-        if isinstance(self.compute_delay, bool) or self.compute_delay not in COMPUTE_DELAYS:
-            raise ParameterError(f"compute_delay must be 0 or 1 (samples), got "
-                                 f"{self.compute_delay!r}", field="compute_delay",
-                                 value=self.compute_delay, allowed="0 or 1")
-        set_("compute_delay", int(self.compute_delay))
+            set_("sample_period", PARAMETERS["sample_period"].check(self.sample_period,
+                                                                    high=self.tf))
+        set_("compute_delay", PARAMETERS["compute_delay"].check(self.compute_delay))
         if not hasattr(self.law_params, "items"):
             raise ParameterError(f"law_params must map parameter names to numbers, got "
                                  f"{type(self.law_params).__name__}", field="law_params",

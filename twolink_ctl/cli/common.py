@@ -38,6 +38,7 @@ import warnings
 from pathlib import Path
 
 from ..errors import ParameterError
+from ..parameters import PARAMETERS, cli_options
 from ..modelfile import read_text
 from ..validation import suggest
 from ..laws import LAWS, get_law
@@ -361,19 +362,8 @@ def add_scenario_arguments(parser, law_params=True):
                        help="scenario model file (.toml, or a run.json written "
                             "by an earlier run); default: the built-in Lewis "
                             "Example 3.4-1")
-    group.add_argument("--kp", type=number_argument, metavar="KP",
-                       help="proportional gain Kp [1/s^2] (for pd [N m/rad]), > 0 "
-                            "(default 100)")
-    group.add_argument("--kv", type=number_argument, metavar="KV",
-                       help="derivative gain Kv [1/s] (for pd [N m s/rad]), > 0 "
-                            "(default 20)")
-    group.add_argument("--ki", type=number_argument, metavar="KI",
-                       help="integral gain Ki [1/s^3], >= 0, for laws with "
-                            "integral action (pid); stable iff Ki < Kp*Kv (default 500)")
-    group.add_argument("--tf", type=number_argument, metavar="SECONDS",
-                       help="final time [s], > 0 (default 10)")
-    group.add_argument("--samples", type=whole_argument, metavar="N",
-                       help="output samples on linspace(0, tf, N), >= 2 (default 1000)")
+    for name in ("kp", "kv", "ki", "tf", "samples"):
+        _add_parameter(group, name)
     group.add_argument("--x0", type=number_argument, nargs=4,
                        metavar=("Q1", "Q2", "DQ1", "DQ2"),
                        help="initial state [rad, rad, rad/s, rad/s] "
@@ -413,9 +403,8 @@ def add_scenario_arguments(parser, law_params=True):
 
     beyond = parser.add_argument_group(
         "beyond Example 3.4-1: what the controller is not told (default: none)")
-    beyond.add_argument("--payload", type=number_argument, metavar="KG",
-                        help="a point mass at the tool [kg], >= 0, that the controller "
-                             "does not know of (default 0)")
+    _add_parameter(beyond, "payload", help="a point mass at the tool [kg], >= 0, that the "
+                                           "controller does not know of (default 0)")
     beyond.add_argument("--model-error", type=number_argument, metavar="FRACTION",
                         help="the controller believes every mass and length 1 + FRACTION "
                              "times the real arm's (0.2: 20 %% too large), from -0.9 to 10")
@@ -427,36 +416,41 @@ def add_scenario_arguments(parser, law_params=True):
                         help="what the integral of a law with integral action does while "
                              "the torque is limited: clamp (stop integrating) or backcalc "
                              "(bleed it off, gain --backcalc-gain); needs --tau-max")
-    beyond.add_argument("--backcalc-gain", type=number_argument, metavar="KB",
-                        help=f"back-calculation gain [rad/(N m)] (default {BACKCALC_GAIN:g})")
+    _add_parameter(beyond, "backcalc_gain")
 
     digital = parser.add_argument_group(
         "digital controller (default: continuous)")
-    digital.add_argument("--sample-period", type=number_argument, metavar="SECONDS",
-                         help="run the law as a digital controller: evaluated every "
-                              "SECONDS on the state then, its torque held until the next "
-                              "sample (zero-order hold); > 0, at most --tf")
-    digital.add_argument("--compute-delay", type=whole_argument, metavar="SAMPLES",
-                         help="with --sample-period: 0 (the torque applies at once, the "
-                              "default) or 1 (one period later)")
+    _add_parameter(digital, "sample_period")
+    _add_parameter(digital, "compute_delay")
 
     solver = parser.add_argument_group(
         f"solver (default: {DEFAULT_METHOD}, rtol {DEFAULT_RTOL:g}, atol {DEFAULT_ATOL:g})")
     solver.add_argument("--method", metavar="METHOD",
                         help=f"solve_ivp method: {', '.join(SOLVER_METHODS)}")
-    solver.add_argument("--rtol", type=number_argument, metavar="RTOL",
-                        help="relative tolerance, > 0")
-    solver.add_argument("--atol", type=number_argument, metavar="ATOL",
-                        help="absolute tolerance, > 0")
+    _add_parameter(solver, "rtol")
+    _add_parameter(solver, "atol")
     solver.add_argument("--matlab-ode23", action="store_true",
                         help="the original MATLAB solution's ode23 settings: RK23, "
                              "rtol 1e-3, atol 1e-6 (fast, but its error of ~1e-4 "
                              "rad exceeds law ct's tracking error)")
-    solver.add_argument("--max-steps", type=whole_argument, metavar="N",
-                        help="budget of right-hand-side evaluations per run; a "
-                             "run that needs more stops with what it has "
-                             "(exit status 1), >= 100 (default: the model "
-                             f"file's, else {MAX_STEPS:_})".replace("_", " "))
+    _add_parameter(solver, "max_steps",
+                   help="budget of right-hand-side evaluations per run; a run that needs "
+                        "more stops with what it has (exit status 1), >= 100 (default: "
+                        f"the model file's, else {MAX_STEPS:_})".replace("_", " "))
+
+
+def _add_parameter(group, name, help=None):
+    """The option of a declared parameter (:data:`~twolink_ctl.parameters.PARAMETERS`):
+    its name, type, unit and help from the declaration, its default from
+    Example 3.4-1."""
+    parameter = PARAMETERS[name]
+    if help is None:
+        default = getattr(Scenario(), name)
+        unit = f" [{parameter.unit}]" if parameter.unit else ""
+        shown = "" if default is None else f" (default {default:g})"
+        help = f"{parameter.help}{unit}{shown}"
+    group.add_argument(parameter.option, dest=name, metavar=name.upper(), help=help,
+                       type=whole_argument if parameter.whole else number_argument)
 
 
 def _trajectory(args, scenario):
@@ -499,10 +493,9 @@ def scenario_from_args(args):
     if model is not None and not str(model).strip():
         raise UsageError("--model needs a file name (it was empty)")
     scenario = Scenario() if model is None else Scenario.from_file(model)
-    overrides = {name: getattr(args, name)
-                 for name in ("kp", "kv", "ki", "tf", "samples", "method", "rtol",
-                              "atol", "max_steps", "payload", "tau_max", "anti_windup",
-                              "backcalc_gain", "sample_period", "compute_delay")
+    names = [parameter.name for parameter in cli_options()] + ["method", "tau_max",
+                                                                "anti_windup"]
+    overrides = {name: getattr(args, name) for name in names
                  if getattr(args, name, None) is not None}
     if getattr(args, "x0", None) is not None:
         overrides["x0"] = tuple(args.x0)
