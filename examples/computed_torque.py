@@ -93,7 +93,7 @@ _common.save_run_figures(result, args)
 
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
 
-fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6.4), sharex=True,
+fig, (top, bottom) = plt.subplots(2, 1, figsize=(9.5, 6.4), sharex=True,
                                   layout="constrained")
 for joint, (color, marker) in enumerate((("#1f5fa8", "o"), ("#c0392b", "s"))):
     n = joint + 1
@@ -109,15 +109,16 @@ for joint in range(2):
 # Below ~1e-14 rad the simulated error is the solver's rounding, not physics.
 top.set_ylim(1e-17, 1.0)
 bottom.semilogy(t, np.abs(loose.e - closed_form).max(axis=0), color="0.45",
-                linewidth=1.0, label="either joint, the original's ode23 settings")
+                linewidth=1.0, label="either joint, the\noriginal's ode23 settings")
 top.set_ylabel("tracking error $|e|$ [rad]")
 top.set_title(f"Law ct: simulated error and $(e_0 + (\\dot e_0 + {rate:g} e_0)\\,t)\\,"
               f"e^{{-{rate:g} t}}$")
-top.legend(loc="upper right")
+# Legends beside the axes: inside, they would cover the curves.
+top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
 bottom.set_ylabel("$|e - e_{closed}|$ [rad]")
 bottom.set_xlabel("time $t$ [s]")
 bottom.set_title("deviation from the closed form")
-bottom.legend(loc="center right")
+bottom.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
 for ax in (top, bottom):
     ax.grid(True, alpha=0.35)
 _common.save(fig, args, "ct_closed_form")

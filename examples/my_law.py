@@ -118,7 +118,9 @@ def main():
                     label=f"$|e_{j + 1}|$, {mine.law.name}")
         ax.semilogy(pd.t, np.abs(pd.e[j]), color=color, linestyle=(0, (5, 3)), linewidth=1.0,
                     label=f"$|e_{j + 1}|$, pd")
-    ax.set_ylim(1e-8, 1.0)
+    # Down to a decade below the last tenth of the run, so that no curve is cut.
+    last = np.abs(mine.e[:, -len(mine.t) // 10:]).max()
+    ax.set_ylim(10.0 ** (np.floor(np.log10(min(last, 1e-3))) - 1), 1.0)
     ax.set_xlabel("time $t$ [s]")
     ax.set_ylabel("tracking error $|e|$ [rad]")
     ax.set_title("Your own law in a file: PD + feed-forward against the built-in pd")

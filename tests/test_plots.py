@@ -76,7 +76,7 @@ def test_every_figure_names_the_law_and_labels_its_axes_with_units(pid, name):
             if label:  # a shared x axis labels only the bottom panel
                 assert "[" in label and "]" in label, f"no unit in {label!r}"
         assert ax.get_xlabel() or ax.get_ylabel()
-    assert any(ax.get_legend() is not None for ax in fig.axes)
+    assert fig.legends or any(ax.get_legend() is not None for ax in fig.axes)
 
 
 @pytest.fixture(scope="module")

@@ -185,6 +185,26 @@ def test_margins_gain_panel_says_when_the_margin_is_infinite(analysed):
     assert legend == ["joint 1: infinite at 5 of 5 times", "joint 2: infinite at 5 of 5 times"]
 
 
+def test_the_gain_margin_line_breaks_where_the_margin_is_infinite(analysed):
+    """ct's lower gain margin is finite at some frozen times and infinite at
+    others: no line is drawn across the infinite stretches."""
+    along = analysed["ct"].margins_along_trajectory
+    fig = figures.margins_figure(analysed["ct"])
+    gain = fig.axes[1]
+    broken = False
+    for j in range(2):
+        finite = np.isfinite(along.values(j, "gain_margin"))
+        lines = [ln for ln in gain.get_lines() if ln.get_label() == f"joint {j + 1}"]
+        if not finite.any():
+            assert not lines
+            continue
+        (line,) = lines
+        y = np.asarray(line.get_ydata(), dtype=float)
+        np.testing.assert_array_equal(np.isnan(y), ~finite)
+        broken |= bool((~finite).any())
+    assert broken
+
+
 # -- every analysis figure ------------------------------------------------------------------
 
 def test_analysis_titles_say_what_is_not_example_3_4_1():

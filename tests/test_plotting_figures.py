@@ -241,6 +241,45 @@ def test_tool_x_is_drawn_to_the_scale_of_y_and_says_so(runs, name):
     assert any("same scale" in text.get_text() for text in fig.texts)
 
 
+@pytest.mark.parametrize("name", ["tool_desired", "tool_path"])
+@pytest.mark.parametrize("change", [{}, {"trajectory": tc.Circle()}, {"payload": 0.5}])
+def test_the_3d_title_legend_and_note_stand_apart(name, change):
+    """A title of one line or four never runs into the legend or the scale note,
+    and no x tick label sits on the time axis' "0" at the corner."""
+    result = tc.simulate("pd" if change else "ct", tf=TF, samples=SAMPLES,
+                         **change)
+    fig = run.FIGURES[name](result)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    title = fig._suptitle.get_window_extent(renderer)
+    legend = fig.legends[0].get_window_extent(renderer)
+    note = [t for t in fig.texts if "same scale" in t.get_text()][0].get_window_extent(renderer)
+    for a, b in ((title, legend), (title, note), (legend, note)):
+        assert not a.overlaps(b), (a, b)
+    (ax,) = fig.axes
+    page = fig.bbox
+
+    def shown(axis):
+        # The labels as drawn (get_ticklabels would move them back to 2-D);
+        # 3-D axes keep labels of ticks outside the view, off the page.
+        boxes = [t.label1.get_window_extent(renderer) for t in axis.majorTicks
+                 if t.label1.get_visible() and t.label1.get_text()]
+        return [b for b in boxes if page.x0 <= b.x0 and b.x1 <= page.x1
+                and page.y0 <= b.y0 and b.y1 <= page.y1]
+
+    ticks = shown(ax.xaxis) + shown(ax.yaxis)
+    assert len(shown(ax.xaxis)) >= 2
+    assert not [(a, b) for a, b in itertools.combinations(ticks, 2) if a.overlaps(b)]
+
+    def gap(a, b):
+        return np.hypot(max(b.x0 - a.x1, a.x0 - b.x1, 0), max(b.y0 - a.y1, a.y0 - b.y1, 0))
+
+    # An x label beside the time axis' first one reads as one label (the
+    # jammed "2.25 0" was 22 px away at 100 dpi).
+    nearest = min(gap(a, b) for a in shown(ax.xaxis) for b in shown(ax.yaxis))
+    assert nearest > 0.4 * fig.dpi, nearest
+
+
 # -- a trajectory without a cycle -----------------------------------------------------------
 
 def test_a_move_without_a_cycle_is_shown_whole_in_the_phase_plane():
@@ -295,8 +334,8 @@ def test_torques_show_applied_and_commanded_and_where_the_limit_cuts(limited):
         assert applied.get_color() == commanded.get_color()
         assert applied.get_linestyle() == "-" and commanded.get_linestyle() != "-"
     spans = _spans(ax)
-    assert [s.get_label() for s in spans] == ["limit 30 N m active, joint 1",
-                                              "limit 12 N m active, joint 2"]
+    assert [s.get_label() for s in spans] == ["limit active, joint 1 (strip)",
+                                              "limit active, joint 2 (strip)"]
     # Independently: where the commanded torque exceeds the limit.
     expect = np.abs(limited.tau_cmd) > np.array([[30.0], [12.0]])
     assert expect[0].any() and expect[1].any() and not expect.all()
@@ -309,7 +348,29 @@ def test_torques_show_applied_and_commanded_and_where_the_limit_cuts(limited):
             k = np.searchsorted(limited.t, covered)
             assert expect[joint, k[1:-1]].all()
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "limit 30 N m active, joint 1" in labels
+    assert "limit active, joint 1 (strip)" in labels
+
+
+def test_the_limits_are_in_the_legend_and_their_strips_never_overlap(limited):
+    """The ±limit lines are named and drawn unlike the commanded torques; where each
+    joint's limit is active is a strip of its own colour, the two strips apart."""
+    fig = run.torques_figure(limited)
+    (ax,) = fig.axes
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "limit ±30 N m, joint 1" in labels and "limit ±12 N m, joint 2" in labels
+    commanded = [l for l in ax.get_lines() if l.get_label().startswith("commanded")]
+    limits = [l for l in ax.get_lines() if l.get_label().startswith("limit ±")]
+    dashes = lambda lines: {str(l._unscaled_dash_pattern) for l in lines}  # noqa: E731
+    assert dashes(limits).isdisjoint(dashes(commanded))
+    fig.canvas.draw()
+    bands = []
+    for span in _spans(ax):
+        to_axes = span.get_transform() - ax.transAxes
+        ys = np.concatenate([to_axes.transform(p.vertices)[:, 1] for p in span.get_paths()])
+        bands.append((ys.min(), ys.max()))
+    (low1, high1), (low2, high2) = bands
+    assert high1 <= low2 + 1e-9 or high2 <= low1 + 1e-9, bands
+    assert max(high1, high2) <= 0.1          # along the foot, not over the curves
 
 
 def test_torques_mark_the_limit_from_the_applied_torque_without_tau_cmd(limited):
@@ -395,6 +456,6 @@ def test_torques_of_a_real_limited_run(runs):
     result = tc.simulate("pid", tf=TF, samples=SAMPLES, tau_max=(30.0, 10.0))
     assert np.all(np.abs(result.tau) <= np.array([[30.0], [10.0]]) * (1 + 1e-12))
     (ax,) = run.torques_figure(result).axes
-    assert [s.get_label() for s in _spans(ax)] == ["limit 30 N m active, joint 1",
-                                                   "limit 10 N m active, joint 2"]
+    assert [s.get_label() for s in _spans(ax)] == ["limit active, joint 1 (strip)",
+                                                   "limit active, joint 2 (strip)"]
     assert "not Example 3.4-1: tau_max = (30, 10) N m" in ax.get_title()

@@ -342,7 +342,8 @@ def margins_figure(analysis):
     The gain margin is drawn in dB on a linear axis fitted to its values,
     so its ticks fall inside the band the values occupy; a negative value
     is a lower gain margin (reducing the gain by that much destabilises).
-    Times where it is infinite are counted in the legend.
+    Times where it is infinite are counted in the legend, and the line
+    breaks there.
     """
     along = analysis.margins_along_trajectory
     t = along.times
@@ -355,7 +356,9 @@ def margins_figure(analysis):
         db, finite = _gain_margins_db(along, j)
         if finite.any():
             finite_anywhere = True
-            gm_ax.plot(t[finite], db[finite], label=f"joint {j + 1}", **style)
+            # NaN where the margin is infinite: the line breaks there
+            # instead of bridging the times it has no value.
+            gm_ax.plot(t, np.where(finite, db, np.nan), label=f"joint {j + 1}", **style)
         if (~finite).any():
             gm_ax.plot([], [], " ", label=f"joint {j + 1}: infinite at "
                                           f"{int((~finite).sum())} of {len(t)} times")

@@ -169,6 +169,11 @@ def limit_active(result):
     return np.abs(result.tau) >= limit * (1 - 1e-9)
 
 
+#: The strips that mark where each joint's limit is active [axes fraction],
+#: and the dash-dot of the limits (the commanded torques are dotted).
+_LIMIT_STRIPS = ((0.0, 0.035), (0.035, 0.07))
+_LIMIT_LINE = (0, (7, 2, 1.5, 2))
+
 #: A commanded torque more than this many times the limit is drawn off the
 #: scale: the axis keeps to the applied torque, which a wound-up integrator
 #: would otherwise flatten to a line.
@@ -203,13 +208,17 @@ def _draw_torques(ax, result):
             ax.set_ylim(-1.25 * max(limit, applied), 1.25 * max(limit, applied))
     for joint in range(2):
         color = JOINT_STYLES[joint]["color"]
-        ax.fill_between(result.t, 0, 1, where=active[joint], step="mid",
-                        transform=ax.get_xaxis_transform(), color=color, alpha=0.13,
-                        linewidth=0,
-                        label=f"limit {tau_max[joint]:g} N m active, joint {joint + 1}")
+        # Where the limit is active: a strip of the joint's own along the
+        # foot of the axes (joint 1 lowest), so the two never overlap.
+        low, high = _LIMIT_STRIPS[joint]
+        ax.fill_between(result.t, low, high, where=active[joint], step="mid",
+                        transform=ax.get_xaxis_transform(), color=color, alpha=0.55,
+                        linewidth=0, label=f"limit active, joint {joint + 1} (strip)")
         for sign in (1, -1):
-            ax.axhline(sign * tau_max[joint], color=color, linewidth=0.8,
-                       linestyle=(0, (2, 2)), zorder=1)
+            ax.axhline(sign * tau_max[joint], color=color, linewidth=1.0,
+                       linestyle=_LIMIT_LINE, zorder=1,
+                       label=f"limit ±{tau_max[joint]:g} N m, joint {joint + 1}"
+                       if sign > 0 else "_nolegend_")
 
 
 # -- the original's seven figures --------------------------------------------------
@@ -300,15 +309,44 @@ def _tool_axes(ax, result, x, y):
     ax.set_ylabel(TIME_LABEL, labelpad=8)
     ax.set_zlabel("tool $y$ [m]", labelpad=8)
     ax.set_ylim(0.0, end_time(result))
-    ax.set_xlim(*_same_scale_x(x, y))
+    low, high = _same_scale_x(x, y)
+    ax.set_xlim(low, high)
     ax.set_box_aspect((1.0, 1.9, 1.0), zoom=1.0)
     ax.view_init(elev=25, azim=-22)
     ax.tick_params(labelsize=8, pad=2)
-    ax.xaxis.set_major_locator(MaxNLocator(4))
-    ax.figure.text(0.97, 0.86, "x and y to the same scale", ha="right", fontsize=9,
-                   color="0.3")
-    # 3-D axes keep a margin of their own; use the whole figure below the title.
-    ax.set_position((-0.02, -0.03, 0.95, 0.97))
+    # The far end of x meets the time axis' start at the front corner: no x
+    # tick in the last 30 % of the axis, whose label would sit on the "0".
+    ticks = MaxNLocator(5).tick_values(low, high)
+    ax.set_xticks(ticks[(ticks >= low) & (ticks <= high - 0.3 * (high - low))])
+
+
+#: The title, the legend and the note of a 3-D figure: space between them,
+#: and from the figure's edges [figure fraction].
+_FRAME_GAP = 0.012
+
+
+def _frame_3d(fig, ax, title):
+    """Title on top, then the legend (left) and the scale note (right), the 3-D axes below.
+
+    Each piece is measured and the next placed under it, so that a title of
+    one line or four never runs into the legend or the note; the 3-D axes
+    (which keep a margin of their own) take the rest of the figure.
+    """
+    heading = fig.suptitle(title, y=1 - _FRAME_GAP, va="top")
+    height = fig.bbox.height
+    renderer = fig.canvas.get_renderer()
+
+    def bottom(artist):
+        return artist.get_window_extent(renderer).y0 / height
+
+    top = bottom(heading) - _FRAME_GAP
+    legend = fig.legend(*ax.get_legend_handles_labels(), loc="upper left",
+                        bbox_to_anchor=(_FRAME_GAP, top), borderaxespad=0.0)
+    note = fig.text(1 - 2 * _FRAME_GAP, top - _FRAME_GAP, "x and y to the same scale",
+                    ha="right", va="top", fontsize=9, color="0.3")
+    below = min(bottom(legend), bottom(note)) - _FRAME_GAP
+    ax.set_position((-0.02, -0.03, 0.95, below + 0.03))
+    return legend
 
 
 @styled
@@ -318,8 +356,7 @@ def tool_desired_figure(result):
     x_d, y_d = result.tool_desired
     ax.plot(x_d, result.t, y_d, label="desired tool path", **DESIRED_STYLE)
     _tool_axes(ax, result, x_d, y_d)
-    set_suptitle(fig, figure_title("Desired tool path", result))
-    ax.legend(loc="upper left", bbox_to_anchor=(0.02, 0.93))
+    _frame_3d(fig, ax, figure_title("Desired tool path", result))
     return fig
 
 
@@ -332,8 +369,7 @@ def tool_path_figure(result):
     ax.plot(x, result.t, y, label="real tool path", **TOOL_STYLE)
     ax.plot(x_d, result.t, y_d, label="desired", **DESIRED_STYLE)
     _tool_axes(ax, result, np.concatenate([x, x_d]), np.concatenate([y, y_d]))
-    set_suptitle(fig, figure_title("Real tool path against the desired one", result))
-    ax.legend(loc="upper left", bbox_to_anchor=(0.02, 0.93))
+    _frame_3d(fig, ax, figure_title("Real tool path against the desired one", result))
     return fig
 
 
@@ -343,8 +379,9 @@ def torques_figure(result):
 
     The torque the arm receives (``result.tau``); with a torque limit
     (``scenario.tau_max``), also the commanded torque ``result.tau_cmd``
-    (dotted) where the result has it, the limits (thin dashed) and shaded
-    spans where the limit is active.  A commanded torque far beyond the
+    (dotted) where the result has it, the limits (dash-dot, in the legend)
+    and, along the foot of the axes, one strip per joint where its limit is
+    active.  A commanded torque far beyond the
     limit (a wound-up integral) is drawn off the scale, its peak given in
     the legend, so the applied torque stays readable.  The black dashed lines are the
     inverse-dynamics torque of the desired motion (:func:`nominal_torque`),
