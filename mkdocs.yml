@@ -4,6 +4,9 @@ site_description: >-
   diagrams on the Python Control Systems Library: a course in robot control.
 docs_dir: docs
 strict: true
+# Pages are files (tutorial.html, not tutorial/): the site works opened from
+# disk, without a server (the offline plugin below sets it too).
+use_directory_urls: false
 
 theme:
   name: material
@@ -25,6 +28,10 @@ hooks:
 # is built (docs/typeset.py, run by the hook): no script, no network.
 extra_css:
   - stylesheets/extra.css
+
+extra:
+  polyfills:
+    - javascripts/iframe-worker.js
 
 exclude_docs: |
   *.py
@@ -52,6 +59,11 @@ markdown_extensions:
 
 plugins:
   - search
+  # Opened from disk, search reads its index from a script
+  # (search/search_index.js) and runs in a frame instead of a Web Worker
+  # (javascripts/iframe-worker.js, below; a file of the site, so the plugin
+  # fetches no shim of its own).
+  - material/offline
   - mkdocstrings:
       handlers:
         python:

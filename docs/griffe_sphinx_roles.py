@@ -120,6 +120,16 @@ def _literal_block(lines, i, out):
     return end
 
 
+def _inline(text):
+    """Roles and ``:math:`` in a piece of text, as Markdown."""
+    return _ROLE.sub(_as_code, _MATH_ROLE.sub(lambda m: f"${m.group(1)}$", text))
+
+
+def _open_code(cell):
+    """Whether `cell` opens a ````code```` span that it does not close."""
+    return cell.count("``") % 2 == 1
+
+
 def _simple_table(lines, i, out):
     """A reST simple table starting at the rule on line `i` -> a Markdown table."""
     rule = lines[i]
@@ -139,7 +149,15 @@ def _simple_table(lines, i, out):
         for k, (begin, _) in enumerate(columns):
             stop = columns[k + 1][0] if k + 1 < len(columns) else None
             cells.append(lines[j][begin:stop].strip())
-        if rows and not cells[0]:        # a blank first column continues the row above
+        # The markup of a cell is rewritten once the cell is cut out: roles
+        # rewritten first would shorten a line and shift its later columns.
+        cells = [_inline(cell) for cell in cells]
+        if rows and _open_code(rows[-1][0]):
+            # ``desired_entries`` / ``(t)``: a name too long for its column,
+            # its code span closed on the next line, continues without a space.
+            rows[-1] = [rows[-1][0] + cells[0]] + [
+                f"{a} {b}".strip() for a, b in zip(rows[-1][1:], cells[1:])]
+        elif rows and not cells[0]:      # a blank first column continues the row above
             rows[-1] = [f"{a} {b}".strip() for a, b in zip(rows[-1], cells)]
         else:
             rows.append(cells)
@@ -217,8 +235,6 @@ def _doctest(lines, i, out):
 
 def rest_to_markdown(text):
     """Rewrite the reST constructs listed in the module docstring as Markdown."""
-    text = _MATH_ROLE.sub(lambda m: f"${m.group(1)}$", text)
-    text = _ROLE.sub(_as_code, text)
     lines = text.splitlines()
     out, i, in_fence, section, section_indent = [], 0, False, None, 0
     while i < len(lines):
@@ -252,7 +268,8 @@ def rest_to_markdown(text):
         else:
             out.append(line)
             i += 1
-    return "\n".join(out)
+    # Roles last, outside the tables (whose cells are rewritten as they are cut).
+    return _inline("\n".join(out))
 
 
 class SphinxRoles(griffe.Extension):

@@ -123,6 +123,38 @@ def _docs_module(name):
     return module
 
 
+def test_a_simple_table_keeps_its_columns_whatever_its_markup():
+    """Roles are rewritten cell by cell (rewritten first, they shifted the later
+    columns), and a name whose code span closes on the next line is one cell."""
+    roles = _docs_module("griffe_sphinx_roles")
+    text = "\n".join([
+        "=================  =================",
+        "module             job",
+        "=================  =================",
+        ":mod:`.style`      the :func:`~.style.save_figure` palette",
+        "``desired_entries  optional: six floats",
+        "(t)``              at one time",
+        "=================  ================="])
+    rows = [line for line in roles.rest_to_markdown(text).splitlines() if line.startswith("|")]
+    assert rows == ["| module | job |", "|---|---|",
+                    "| `.style` | the `save_figure` palette |",
+                    "| ``desired_entries(t)`` | optional: six floats at one time |"]
+
+
+def test_the_stylesheet_neither_wraps_printed_output_nor_shrinks_a_formula():
+    css = (DOCS / "stylesheets" / "extra.css").read_text(encoding="utf-8")
+    assert "pre-wrap" not in css and "overflow-wrap: anywhere" not in css
+    inline = re.search(r"span\.math-typeset svg \{(.*?)\}", css, re.DOTALL).group(1)
+    assert "max-width: none" in inline
+
+
+def test_numbers_in_formulas_are_latex_and_outside_them_unbroken():
+    hooks = _docs_module("hooks")
+    assert hooks.latex_number("1e-11") == "1 \\times 10^{-11}"
+    assert hooks.latex_number("8.983e-03 rad") == "8.983 \\times 10^{-3} rad"
+    assert hooks.unbroken_number("3.8e-43") == '<span class="number">3.8e-43</span>'
+
+
 def test_docstring_rest_becomes_markdown():
     rest = _docs_module("griffe_sphinx_roles").rest_to_markdown
     text = rest("The dynamics are\n\n.. math::\n\n    M(q)\\,\\ddot q = \\tau\n\n"
@@ -178,14 +210,9 @@ def site_pages():
 
 
 def source_of(html_page):
-    """The Markdown page a built page came from (use_directory_urls)."""
-    relative = html_page.relative_to(SITE).parent
-    if relative == Path("."):
-        return DOCS / "index.md"
-    for candidate in (DOCS / relative.with_suffix(".md"), DOCS / relative / "index.md"):
-        if candidate.is_file():
-            return candidate
-    return None
+    """The Markdown page a built page came from (``NAME.html`` from ``NAME.md``)."""
+    candidate = DOCS / html_page.relative_to(SITE).with_suffix(".md")
+    return candidate if candidate.is_file() else None
 
 
 def source_formulas(page):
@@ -234,6 +261,70 @@ def test_built_page_shows_no_markup_leftovers(page):
     words = re.findall(rf"\w*\s+{_WORD}s?\b|\b{_WORD}\w*", re.sub(r"<[^>]+>", " ", text),
                        re.I)
     assert all(w.strip().lower() == f"random {_WORD}" for w in words), words
+
+
+_TABLE = re.compile(r"<table\b.*?</table>", re.DOTALL)
+_ROW = re.compile(r"<tr\b.*?</tr>", re.DOTALL)
+_CELL = re.compile(r"<t([hd])\b[^>]*>(.*?)</t\1>", re.DOTALL)
+#: What a reST table or role leaves behind when it is not converted.
+_REST_RESIDUE = re.compile(r"``|:(?:func|class|mod|meth|data|attr|math):|={3,}|(?<!:)::(?!:)")
+
+
+@needs_site
+@pytest.mark.parametrize("page", site_pages(), ids=lambda p: p.relative_to(SITE).as_posix())
+def test_built_tables_have_whole_rows_of_clean_cells(page):
+    """Every row as many cells as the header, no reST left in a cell, and no
+    preformatted block inside a table (where the page's width would wrap it)."""
+    html = page.read_text(encoding="utf-8")
+    for table in _TABLE.findall(html):
+        rows = [_CELL.findall(row) for row in _ROW.findall(table)]
+        widths = {len(cells) for cells in rows}
+        assert len(widths) == 1, f"rows of {sorted(widths)} cells in {table[:300]}"
+        for cells in rows:
+            for _, cell in cells:
+                text = re.sub(r"<[^>]+>", "", _HIDDEN.sub("", cell))
+                assert not _REST_RESIDUE.search(text), f"reST in a cell: {text!r}"
+        assert "<pre" not in table
+
+
+#: A power of ten as code writes it (1e-11), typeset as "1e − 11".
+_E_NOTATION = re.compile(r"\d(?:\.\d+)?e[-+]?\d")
+
+
+@needs_site
+@pytest.mark.parametrize("page", site_pages(), ids=lambda p: p.relative_to(SITE).as_posix())
+def test_built_formulas_write_powers_of_ten_as_latex(page):
+    html = page.read_text(encoding="utf-8")
+    labels = re.findall(r'<svg aria-label="([^"]*)"', html)
+    bad = [label for label in labels if _E_NOTATION.search(label)]
+    assert not bad, f"numbers in e-notation inside formulas: {bad}"
+
+
+@needs_site
+def test_the_site_works_opened_from_disk():
+    """Every page loads through file://, and so does every link, script, style
+    sheet and image it names: a file, never a folder (which a browser shows as
+    a listing); search reads its index from a script."""
+    import urllib.parse
+    import urllib.request
+
+    site = Path(SITE).resolve()
+    assert (site / "search" / "search_index.js").is_file()
+    references = re.compile(r'(?:href|src)="([^"]+)"')
+    checked = 0
+    for page in site_pages():
+        url = page.resolve().as_uri()
+        with urllib.request.urlopen(url) as response:
+            html = response.read().decode("utf-8")
+        for target in references.findall(html):
+            if target.startswith(("http:", "https:", "mailto:", "#", "data:", "//")):
+                continue
+            resolved = urllib.parse.urljoin(url, target)
+            path = Path(urllib.request.url2pathname(urllib.parse.urlsplit(resolved).path))
+            assert path.is_file(), f"{page.relative_to(site)}: {target} -> {path}"
+            checked += 1
+        assert "iframe-worker.js" in html
+    assert checked > 100
 
 
 @needs_site
