@@ -63,7 +63,7 @@ def test_controller_blocks_read_only_what_their_law_uses():
     assert tc.controller_system("pd").input_labels == labels("q", "e", "de")
     for law in LAW_NAMES:
         c = tc.controller_system(law)
-        assert c.name == "controller" and c.nstates == 0
+        assert c.name == "controller" and c.nstates == len(tc.get_law(law).state_labels)
         assert c.output_labels == ["tau[0]", "tau[1]"]
         assert c.input_labels == labels(*tc.get_law(law).reads)
 
@@ -121,7 +121,7 @@ def test_closed_loop_is_an_interconnection_of_separate_blocks(law):
     assert {"arm", "trajectory", "controller"} <= set(names)
     integral = tc.get_law(law).integral_action
     assert ("integrator" in names) == integral
-    assert sys.nstates == (6 if integral else 4)
+    assert sys.nstates == 4 + 2 * integral + len(tc.get_law(law).state_labels)
     assert sys.ninputs == 0
     assert {"q[0]", "e[1]", "tau[1]", "q_d[0]"} <= set(sys.output_labels)
     assert ("eps[0]" in sys.output_labels) == integral

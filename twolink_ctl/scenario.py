@@ -60,7 +60,7 @@ from dataclasses import dataclass, field
 from . import modelfile
 from .dynamics import ARM_FIELDS, ArmParams
 from .errors import ParameterError
-from .laws import Gains
+from .law import Gains
 from .trajectories import Sinusoid, is_trajectory, trajectory_from_dict
 from .parameters import PARAMETERS
 from .validation import bounded_number, finite_number, finite_vector, suggest
