@@ -82,7 +82,7 @@ sweep = analysis.ki_sweep(scenario)
 #    error), where the error equation is exactly linear: the error's envelope
 #    must grow or decay at exactly the rate of the worst pole.
 print(f"3. simulation, {args.tf:g} s, Ki just below and just above the limit:")
-at_rest = tc.SinusoidTrajectory(amplitude=(0.0, 0.0))
+at_rest = tc.Sinusoid(amplitude=(0.0, 0.0))
 growth = {}
 for factor in (0.9, 1.1):
     run = tc.simulate("pid", scenario, ki=factor * limit, tf=args.tf,

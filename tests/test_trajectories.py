@@ -212,3 +212,18 @@ def test_a_subclass_that_changes_desired_is_simulated_with_its_own_reference():
     # one, the error would be of the reference's size (0.1 rad).
     run = tc.simulate("ct", tc.Scenario(trajectory=trajectory), tf=2.0, samples=21)
     assert np.abs(run.e[:, -1]).max() < 1e-6
+
+
+def test_the_sinusoid_has_one_public_name():
+    """``Sinusoid``, like ``Quintic`` and ``Circle``; the pages and lessons use it."""
+    from pathlib import Path
+
+    from twolink_ctl import trajectories
+
+    assert "Sinusoid" in trajectories.__all__
+    assert "SinusoidTrajectory" not in trajectories.__all__
+    root = Path(__file__).resolve().parent.parent
+    for path in [*root.joinpath("docs").rglob("*.md"), *root.joinpath("examples").glob("*.py"),
+                 root / "README.md"]:
+        if "generated" not in path.parts:
+            assert "SinusoidTrajectory" not in path.read_text(encoding="utf-8"), path

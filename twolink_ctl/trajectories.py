@@ -48,7 +48,7 @@ import numpy as np
 from .errors import ParameterError
 from .validation import bounded_number, finite_vector, positive_number, suggest
 
-__all__ = ["Sinusoid", "SinusoidTrajectory", "Quintic", "Circle", "TRAJECTORIES",
+__all__ = ["Sinusoid", "Quintic", "Circle", "TRAJECTORIES",
            "reference_entries",
            "register_trajectory", "trajectory_from_dict", "file_keys",
            "is_trajectory"]
@@ -151,7 +151,8 @@ class Sinusoid:
                 "period": self.period}
 
 
-#: The name the sinusoid had before trajectories were plug-ins.
+# The name the sinusoid had before trajectories were plug-ins, so that old
+# scripts still run; not part of the API (``Sinusoid`` is the one name).
 SinusoidTrajectory = Sinusoid
 
 
