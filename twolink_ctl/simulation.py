@@ -40,6 +40,15 @@ DIVERGENCE_LIMIT = STATE_LIMIT
 #: lag of a loop without feed-forward).
 DIVERGENCE_ERROR_GROWTH = np.pi
 
+#: A run that reached ``tf`` is called "unstable" when its tracking error's
+#: envelope grows: the largest ``|e|`` over the run's last window exceeds
+#: that over the window before it by more than this fraction...
+UNSTABLE_GROWTH = 0.02
+
+#: ...and is larger than this [rad]: below it, what grows is the solver's
+#: round-off (computed torque tracks to 1e-11 rad).
+UNSTABLE_FLOOR = 1e-6
+
 #: How often a progress callback is called at most [s].
 PROGRESS_INTERVAL = 0.1
 
@@ -644,6 +653,42 @@ class _Watch:
             "state": f"a state passed {self.state_limit:.4g} rad, rad/s or rad s",
             "error": f"a tracking error grew half a turn ({DIVERGENCE_ERROR_GROWTH:.4g} rad) "
                      "beyond what the run explains"}[self.cause]
+
+
+def error_envelopes(t, e, trajectory):
+    """``(before, last)``: the largest ``|e|`` [rad] over the run's two last windows.
+
+    A window is one cycle of a periodic reference, so that a steady
+    periodic error compares equal with itself, or a quarter of the run for
+    one that is not periodic.  None where the run is shorter than two
+    windows.  See :data:`UNSTABLE_GROWTH`.
+    """
+    t = np.asarray(t, dtype=float)
+    if len(t) < 4:
+        return None
+    span = t[-1] - t[0]
+    window = getattr(trajectory, "cycle_time", None) or span / 4.0
+    if 2.0 * window > span * (1.0 + 1e-9):
+        return None
+    last = t >= t[-1] - window
+    before = (t >= t[-1] - 2.0 * window) & ~last
+    if not before.any():
+        return None
+    size = np.max(np.abs(e), axis=0)
+    return float(size[before].max()), float(size[last].max())
+
+
+def _growth(t, e, trajectory):
+    """The reason a complete run is unstable, in words, or None."""
+    envelopes = error_envelopes(t, e, trajectory)
+    if envelopes is None:
+        return None
+    before, last = envelopes
+    if last > UNSTABLE_FLOOR and last > (1.0 + UNSTABLE_GROWTH) * before:
+        return (f"the tracking error's envelope grows ({before:.3g} to {last:.3g} rad over "
+                f"the last two {'cycles' if getattr(trajectory, 'cycle_time', None) else 'quarters'}"
+                " of the run): the loop is unstable")
+    return None
 
 
 def _stop(response, timepts, watch):
