@@ -263,4 +263,5 @@ def test_a_stopped_sweep_stops_its_workers_and_leaves_no_debris(tmp_path, signum
     # Stopped and joined before the command exited.
     assert not [worker for worker in workers if alive(worker)]
     out = tmp_path / "res"
-    assert (sorted(p.name for p in out.iterdir()) if out.exists() else []) == []
+    assert sorted(p.name for p in out.iterdir()) == ["run.json"]   # no debris
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"

@@ -149,8 +149,15 @@ def test_deep_nesting_names_its_line(tmp_path, opening, closing):
 
 
 def test_a_file_that_never_ends_is_not_read_whole():
-    with pytest.raises(tc.ParameterError, match="larger than 1024 KiB"):
+    with pytest.raises(tc.ParameterError, match="not a regular file"):
         tc.Scenario.from_toml("/dev/zero")
+
+
+def test_a_large_file_is_not_read_whole(tmp_path):
+    path = tmp_path / "big.toml"
+    path.write_bytes(b"#" * (1025 * 1024))
+    with pytest.raises(tc.ParameterError, match="larger than 1024 KiB"):
+        tc.Scenario.from_toml(path)
 
 
 def test_a_byte_order_mark_is_accepted(tmp_path):

@@ -43,8 +43,10 @@ _started = []
 def _nothing_left_running():
     yield
     while _started:   # a test that failed half-way: its command is killed
+        process = _started.pop()
         with contextlib.suppress(ProcessLookupError):
-            os.killpg(_started.pop().pid, signal.SIGKILL)
+            os.killpg(process.pid, signal.SIGKILL)
+        process.communicate()
 
 
 def command(module, *argv, cwd):
@@ -307,3 +309,125 @@ def test_5_11_a_peer_that_is_no_scheduler_is_one_line_exit_2_within_the_timeout(
     assert len(stderr.splitlines()) == 2 and "no Dask scheduler answers there" in stderr
     assert took < 15
     assert not (tmp_path / "r").exists()
+
+
+# -- 4: a law of one's own on a scheduler in another process ------------------------------
+
+_CLUSTER = """\
+import sys, time
+from distributed import LocalCluster
+cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                       protocol="tcp", host="127.0.0.1", dashboard_address=":0")
+print(cluster.scheduler_address, flush=True)
+sys.stdin.read()
+"""
+
+
+def test_4_a_law_file_travels_by_value_to_a_scheduler_in_another_process(tmp_path):
+    pytest.importorskip("distributed")
+    cluster = subprocess.Popen([sys.executable, "-c", _CLUSTER], cwd="/", stdin=subprocess.PIPE,
+                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                               start_new_session=True)
+    _started.append(cluster)
+    address = cluster.stdout.readline().strip()
+    law = law_file(tmp_path, "pass\n")
+    status, stdout, stderr = finished(command(
+        "sweep", "--law", law, "--kp", "64,100", *QUICK, "--dask", address,
+        "--dask-timeout", "20", "--out", "r", cwd=tmp_path), timeout=90)
+    assert (status, stderr) == (0, ""), stderr
+    assert "2 points: 2 ok" in stdout
+    assert record(tmp_path / "r")["sweep"]["backend"] == "dask"
+
+
+# -- 9: a law that raises in a sweep ----------------------------------------------------------
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_9_a_law_that_raises_is_a_failed_row_with_its_reason(tmp_path, jobs):
+    law = law_file(tmp_path, "if gains.kp > 80:\n    {}['missing']\n")
+    status, stdout, stderr = finished(command(
+        "sweep", "--law", law, "--kp", "64,100", *QUICK, "--jobs", jobs, "--out", "r",
+        cwd=tmp_path))
+    assert status == 1
+    assert "_RemoteTraceback" not in stderr and "Traceback" not in stderr
+    assert stderr.splitlines()[0].startswith(
+        "python -m twolink_ctl.sweep: error: point kp = 100: failed: law hostile:")
+    assert "KeyError" in stderr
+    assert "2 points: 1 ok, 1 failed" in stdout
+    assert record(tmp_path / "r")["status"] == "failed"
+
+
+# -- 10: a metric no point can have -------------------------------------------------------
+
+def test_10_a_ki_limit_for_a_law_without_integral_action_is_refused_first(tmp_path):
+    status, stdout, stderr = finished(command(
+        "sweep", "--law", "ct", "--kp", "64,100", *QUICK, "--analyze", "--metric", "ki_limit",
+        "--out", "r", cwd=tmp_path))
+    assert (status, stdout) == (2, "")
+    assert stderr.splitlines()[-1].endswith("law ct has no integral action, so no Ki limit "
+                                            "(choose a law that reads eps, or another metric)")
+    assert not (tmp_path / "r").exists()
+
+
+def test_10_a_sweep_whose_every_point_failed_writes_its_table_and_exits_1(tmp_path):
+    law = law_file(tmp_path, "raise TypeError('never')\n")
+    status, stdout, stderr = finished(command(
+        "sweep", "--law", law, "--kp", "64,100", "--tf", "0.3", "--samples", "16",
+        "--jobs", "1", "--out", "r", cwd=tmp_path))
+    assert status == 1 and "Traceback" not in stderr
+    assert "2 points: 2 failed" in stdout
+    assert (tmp_path / "r" / "sweep.csv").exists()
+    assert record(tmp_path / "r")["status"] == "failed"
+
+
+# -- 19: a gain the law never reads ---------------------------------------------------------
+
+def test_19_sweeping_a_gain_the_law_does_not_use_is_refused(tmp_path):
+    status, _, stderr = finished(command("sweep", "--law", "ct", "--ki", "0,1000", *QUICK,
+                                         "--out", "r", cwd=tmp_path))
+    assert status == 2
+    assert "law ct does not use ki (it uses kp, kv): sweeping it changes nothing" in stderr
+    with pytest.raises(tc.ParameterError, match="law pd does not use ki"):
+        tc.sweep("pd", {"ki": [0, 1]})
+
+
+# -- 20: the API's arguments ----------------------------------------------------------------
+
+@pytest.mark.parametrize("n_jobs", [0, "2", 1e9, 10 ** 6, True, -5000])
+def test_20_a_bad_n_jobs_is_a_parameter_error_with_the_range(n_jobs):
+    with pytest.raises(tc.ParameterError, match=r"allowed: a whole number from 1 to 1,024"):
+        tc.sweep("pid", {"ki": [0, 1]}, n_jobs=n_jobs)
+
+
+def test_20_a_progress_that_is_no_function_is_refused_before_the_sweep_runs(monkeypatch):
+    from twolink_ctl import sweeps
+
+    monkeypatch.setattr(sweeps, "run_point", lambda *args: pytest.fail("the sweep ran"))
+    with pytest.raises(tc.ParameterError, match="progress must be a function"):
+        tc.sweep("pid", {"ki": [0, 1]}, n_jobs=1, progress=5)
+
+
+# -- 21: an interrupted run writes its record -------------------------------------------------
+
+def test_21_an_interrupted_sweep_writes_a_true_record(tmp_path):
+    process = command("sweep", "--law", "pid", "--ki", "0:1900:40", "--tf", "3", "--jobs", "2",
+                      "--no-plots", "--out", "r", cwd=tmp_path)
+    assert process.stdout.readline().startswith("sweep: law pid, 40 points")
+    time.sleep(0.5)
+    os.killpg(process.pid, signal.SIGINT)
+    status, _, stderr = finished(process)
+    assert (status, stderr) == (130, "python -m twolink_ctl.sweep: interrupted\n")
+    assert record(tmp_path / "r")["status"] == "interrupted"
+    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["run.json"]
+    assert group(process.pid) == []
+
+
+def test_21_simulate_jobs_1_stopped_before_its_first_file_writes_a_true_record(tmp_path):
+    process = command("simulate", "--law", "pid", "--tf", "100", "--samples", "101",
+                      "--jobs", "1", "--out", "r", cwd=tmp_path)
+    wait_for(lambda: (tmp_path / "r").exists())
+    time.sleep(0.5)
+    os.killpg(process.pid, signal.SIGTERM)
+    status, _, stderr = finished(process)
+    assert (status, stderr) == (143, "python -m twolink_ctl.simulate: terminated (SIGTERM)\n")
+    assert record(tmp_path / "r")["status"] == "interrupted"
+    no_debris(tmp_path / "r")

@@ -84,12 +84,11 @@ def test_ctrl_c_removes_only_the_runs_own_temporary_files(tmp_path, monkeypatch)
     monkeypatch.setattr(simulate_command, "simulate_law", killed_while_writing)
     status, _, stderr = run(simulate_main, "--law", "ct", *QUICK, "--out", tmp_path)
     assert (status, stderr) == (130, f"{PROG}: interrupted\n")
-    assert names(tmp_path) == [foreign.name]
+    assert names(tmp_path) == [foreign.name, "run.json"]
     assert foreign.read_text() == "a concurrent writer's"
 
 
-def test_the_previous_record_survives_until_the_new_run_has_something_to_say(
-        tmp_path, monkeypatch):
+def test_a_stopped_run_replaces_the_previous_record_with_its_own(tmp_path, monkeypatch):
     assert run(simulate_main, "--law", "ct", *QUICK, "--out", tmp_path)[0] == 0
     complete = (tmp_path / "run.json").read_bytes()
     real = simulation.simulate
@@ -101,11 +100,13 @@ def test_the_previous_record_survives_until_the_new_run_has_something_to_say(
             return real(law, scenario, **kwargs)
         return simulate
 
-    # Stopped before any law finished: the folder still holds the old run
-    # and its record.
+    # Stopped before any law finished: the record says so (the old run's
+    # files are still there, but are not this run's).
     monkeypatch.setattr(simulation, "simulate", interrupted_at("ct"))
     assert run(simulate_main, "--law", "ct", "--kp", "64", *QUICK, "--out", tmp_path)[0] == 130
-    assert (tmp_path / "run.json").read_bytes() == complete
+    record = json.loads((tmp_path / "run.json").read_text())
+    assert (tmp_path / "run.json").read_bytes() != complete
+    assert record["status"] == "interrupted" and record["files"] == ["run.json"]
 
     # Stopped after one law: the record says so, and describes this run.
     monkeypatch.setattr(simulation, "simulate", interrupted_at("pid"))

@@ -140,13 +140,13 @@ def test_an_inherited_ignored_sigint_stays_ignored(tmp_path):
 
 
 def test_a_signal_that_lands_in_a_finalizer_still_stops_the_run():
-    """A stop raised inside a finalizer (matplotlib drops figures all the time)
-    is swallowed by Python; it must come again, not be lost with a traceback."""
+    """A stop that lands in a finalizer (matplotlib drops figures all the time)
+    is not lost, nor printed: the command acts on it at its next step."""
     import argparse
     import contextlib
     import io
 
-    from twolink_ctl.cli.stop import run
+    from twolink_ctl.cli.stop import check_stop, run
 
     class SignalsItselfWhenCollected:
         def __del__(self):
@@ -159,6 +159,7 @@ def test_a_signal_that_lands_in_a_finalizer_still_stops_the_run():
         deadline = time.monotonic() + 5
         while time.monotonic() < deadline:
             time.sleep(0.01)
+            check_stop()   # a step of the command
         return 0
 
     stderr = io.StringIO()

@@ -351,16 +351,17 @@ def _torque_that_fails_at_a_high_gain(signals, model, gains):
     return gains.kp * signals["e"] + gains.kv * signals["de"]
 
 
-def test_a_point_that_raises_stops_every_forked_worker():
+def test_a_point_that_raises_is_a_failed_row_and_the_workers_are_joined():
     import multiprocessing
 
     if not forked.fork_is_safe():
         pytest.skip("forking is not safe in this process")
     law = tc.Law("fails", _torque_that_fails_at_a_high_gain, reads=("e", "de"))
     before = set(multiprocessing.active_children())
-    with pytest.raises(LookupError, match="no torque for this point"):
-        tc.sweep(law, {"kp": [100.0, 120.0, 200.0] + [100.0] * 7}, SHORT, n_jobs=2)
-    assert set(multiprocessing.active_children()) == before   # stopped and joined
+    result = tc.sweep(law, {"kp": [100.0, 120.0, 200.0] + [100.0] * 7}, SHORT, n_jobs=2)
+    assert result.column("status").tolist() == ["ok", "ok", "failed"] + ["ok"] * 7
+    assert "no torque for this point" in result.rows[2]["reason"]
+    assert set(multiprocessing.active_children()) == before   # joined
 
 
 # -- laws of one's own, in process workers ------------------------------------------

@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
-import dataclasses
 import importlib
 import importlib.machinery
 import itertools
@@ -63,28 +62,23 @@ import warnings
 
 import numpy as np
 
-from .blocks import ARM_PARAMETERS, MODEL_PREFIX
-from .dynamics import ArmParams
 from .errors import ParameterError, SimulationError
-from .laws import Gains, get_law
+from . import parameters
+from .laws import get_law
 from .scenario import Scenario
 from .sweep_result import SweepResult
 from .validation import finite_number, suggest
 
-__all__ = ["sweep", "SweepResult", "SWEEPABLE", "MAX_POINTS", "BACKENDS",
-           "grid_points", "sweep_points", "run_point", "stop_workers", "backend_for"]
+__all__ = ["sweep", "SweepResult", "SWEEPABLE", "MAX_POINTS", "MAX_JOBS", "BACKENDS",
+           "grid_points", "sweep_points", "run_point", "run_shipped_point", "stop_workers",
+           "backend_for"]
 
 
-def _scalar_arm_fields():
-    defaults = ArmParams()
-    return tuple(name for name in ARM_PARAMETERS
-                 if isinstance(getattr(defaults, name), float))
-
-
-#: Parameters a sweep can vary: the gains, the real arm's numbers and the
-#: numbers of the arm the controller believes in (``model_`` prefix).
-SWEEPABLE = (tuple(f.name for f in dataclasses.fields(Gains)) + _scalar_arm_fields()
-             + tuple(MODEL_PREFIX + name for name in _scalar_arm_fields()))
+#: Parameters a sweep can vary: the gains, the real arm's numbers, the
+#: numbers of the arm the controller believes in (``model_`` prefix) and a
+#: digital controller's sample period; and the law's own parameters
+#: (:attr:`~twolink_ctl.Law.params`).
+SWEEPABLE = parameters.SWEEPABLE
 
 #: Largest number of points in one sweep: more than a cluster runs in a
 #: day, and few enough that a typo in a range is refused, not started.
@@ -104,10 +98,11 @@ _KI_LIMIT_RTOL = 1e-6
 
 # -- the grid -----------------------------------------------------------------
 
-def _parameter(name):
-    if name not in SWEEPABLE:
-        raise ParameterError(f"cannot sweep {name!r}{suggest(name, SWEEPABLE)}",
-                             field="grid", value=name, allowed=", ".join(SWEEPABLE))
+def _parameter(name, law=None):
+    allowed = tuple(p.name for p in parameters.parameter_table(law).values() if p.sweepable)
+    if name not in allowed:
+        raise ParameterError(f"cannot sweep {name!r}{suggest(name, allowed)}",
+                             field="grid", value=name, allowed=", ".join(allowed))
     return name
 
 
@@ -117,14 +112,14 @@ def _too_many(count):
                              allowed=f"at most {MAX_POINTS:,}")
 
 
-def _checked_grid(grid):
+def _checked_grid(grid, law=None):
     """`grid` as ``{name: tuple of floats}``, or a ParameterError."""
     if not hasattr(grid, "items"):
         raise ParameterError(f"a sweep grid maps parameter names to lists of values, "
                              f"got {type(grid).__name__}", field="grid", value=grid)
     checked = {}
     for name, values in grid.items():
-        _parameter(name)
+        _parameter(name, law)
         values = tuple(finite_number(f"{name}[{i}]", v) for i, v in
                        enumerate(np.asarray(values, dtype=object).ravel()))
         if not values:
@@ -138,13 +133,14 @@ def _checked_grid(grid):
     return checked
 
 
-def grid_points(grid):
+def grid_points(grid, law=None):
     """The points of `grid`, its Cartesian product, as a list of dicts.
 
     The last parameter varies fastest, as in :func:`itertools.product`; a
     single number counts as one value.  Raises ParameterError for an unknown
     name (with a suggestion), an empty list, a value that is not a finite
-    number, or more than :data:`MAX_POINTS` points.
+    number, or more than :data:`MAX_POINTS` points.  Given a `law`, its own
+    parameters are names too.
 
     Examples
     --------
@@ -152,11 +148,11 @@ def grid_points(grid):
     [{'kp': 100.0, 'ki': 0.0}, {'kp': 100.0, 'ki': 50.0},
      {'kp': 200.0, 'ki': 0.0}, {'kp': 200.0, 'ki': 50.0}]
     """
-    grid = _checked_grid(grid)
+    grid = _checked_grid(grid, law)
     return [dict(zip(grid, values)) for values in itertools.product(*grid.values())]
 
 
-def sweep_points(grid, scenario=None):
+def sweep_points(grid, scenario=None, law=None):
     """The points a sweep runs: ``(parameters, points)``, all checked.
 
     Parameters
@@ -169,6 +165,9 @@ def sweep_points(grid, scenario=None):
     scenario : Scenario, optional
         Given, every point must also make a valid scenario from it (a
         negative mass, a gain out of range, a circle out of reach fail here).
+    law : Law, optional
+        Given, its own parameters may be swept too (checked against their
+        ranges), and a gain it does not use may not.
 
     Returns
     -------
@@ -181,19 +180,21 @@ def sweep_points(grid, scenario=None):
     (('m2',), [{'m2': 1.1}, {'m2': 0.9}])
     """
     if hasattr(grid, "items"):
-        parameters, points = tuple(_checked_grid(grid)), grid_points(grid)
+        parameters, points = tuple(_checked_grid(grid, law)), grid_points(grid, law)
     elif isinstance(grid, (str, bytes)) or not hasattr(grid, "__iter__"):
         raise ParameterError(f"a sweep grid maps parameter names to lists of values, "
                              f"got {type(grid).__name__}", field="grid", value=grid)
     else:
-        parameters, points = _given_points(list(grid))
+        parameters, points = _given_points(list(grid), law)
+    if law is not None:
+        _check_gains_read(law, parameters)
     if scenario is not None:
         for point in points:
-            scenario.replace(**point)
+            scenario.replace(law=law, **point)
     return parameters, points
 
 
-def _given_points(points):
+def _given_points(points, law=None):
     if not points:
         raise ParameterError("no points to sweep (an empty list)", field="grid",
                              value=points, allowed="one point or more")
@@ -202,7 +203,7 @@ def _given_points(points):
     if not hasattr(first, "items") or not first:
         raise ParameterError(f"a point maps parameter names to values, got {first!r}",
                              field="grid[0]", value=first)
-    parameters = tuple(_parameter(name) for name in first)
+    parameters = tuple(_parameter(name, law) for name in first)
     checked = []
     for i, point in enumerate(points):
         if not hasattr(point, "keys") or set(point) != set(parameters):
@@ -290,14 +291,16 @@ def run_point(law, scenario, point, analyze=False, token=None):
     from .simulation import simulate
 
     started = time.perf_counter()
-    point_scenario = scenario.replace(**point)
+    point_scenario = scenario.replace(law=law, **point)
     row = dict(point)
     try:
         system = _diagram(token or uuid.uuid4().hex, law, scenario)
         result = simulate(law, point_scenario, system=system)
-    except SimulationError as err:
+    except Exception as err:  # noqa: BLE001 - a law's own bug fails its point, not the sweep
+        reason = str(err) if isinstance(err, SimulationError) else \
+            f"law {law.name}: {type(err).__name__}: {_first_line(err)}"
         row.update(diverged=False, status="failed", diverged_at=math.nan, nfev=0,
-                   reason=str(err))
+                   reason=reason)
     else:
         row.update(_metric_columns(result) if len(result.t) else {})
         row.update(diverged=bool(result.diverged), status=result.status,
@@ -313,32 +316,42 @@ def run_point(law, scenario, point, analyze=False, token=None):
 
 # -- shipping a law to the workers ------------------------------------------------
 
-def _picklers():
-    """The cloudpickle modules that joblib's workers and Dask use."""
-    for name in ("cloudpickle", "joblib.externals.cloudpickle"):
-        with contextlib.suppress(ImportError):
-            yield importlib.import_module(name)
+def _shipped(law):
+    """`law` pickled by value with cloudpickle, for workers that cannot import it.
 
-
-def _send_law_by_value(law):
-    """Make the module of `law`'s torque function travel by value.
-
-    A law loaded from a file (``FILE.py:NAME``) lives in a module that a
-    fresh worker process, or a Dask worker on another machine, cannot
-    import by name: cloudpickle must then carry the module's code along
-    (``register_pickle_by_value``).  Laws of importable modules, and of
-    ``__main__`` (which cloudpickle sends by value anyway), are left alone.
+    A law loaded from a file (``FILE.py:NAME``) or defined in a script lives
+    in a module that a fresh worker process, or a Dask worker on another
+    machine, cannot import by name.  Dask pickles a task with the standard
+    pickle first, which takes such a function by reference; bytes travel
+    as they are, and :func:`run_shipped_point` unpickles them.  Laws of
+    importable modules stay by reference.
     """
-    name = getattr(law.torque, "__module__", None)
-    module = sys.modules.get(name) if name else None
-    if module is None or name == "__main__" or "." in name:
-        return
-    if importlib.machinery.PathFinder.find_spec(name) is not None:
-        return  # importable from sys.path: by reference is right
-    for pickler in _picklers():
-        register = getattr(pickler, "register_pickle_by_value", None)
-        if register is not None:
-            register(module)
+    import cloudpickle
+
+    module = sys.modules.get(getattr(law.torque, "__module__", None) or "")
+    by_value = module is not None and module.__name__ != "__main__" and \
+        "." not in module.__name__ and \
+        importlib.machinery.PathFinder.find_spec(module.__name__) is None
+    if by_value:
+        cloudpickle.register_pickle_by_value(module)
+    try:
+        return cloudpickle.dumps(law)
+    finally:
+        if by_value:
+            cloudpickle.unregister_pickle_by_value(module)
+
+
+_SHIPPED = {}
+
+
+def run_shipped_point(shipped, scenario, point, analyze, token):
+    """:func:`run_point` of a law :func:`_shipped` by value (unpickled once per sweep)."""
+    import cloudpickle
+
+    if token not in _SHIPPED:
+        _SHIPPED.clear()
+        _SHIPPED[token] = cloudpickle.loads(shipped)
+    return run_point(_SHIPPED[token], scenario, point, analyze, token)
 
 
 # -- backends ----------------------------------------------------------------
@@ -470,7 +483,8 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
     grid : mapping or sequence of mappings
         ``{parameter: values}``, any of :data:`SWEEPABLE`: ``kp, kv, ki``,
         ``m1, m2, a1, a2, g, payload`` (the real arm), ``model_m1 ...``
-        (the arm the controller believes in).  The sweep runs the Cartesian
+        (the arm the controller believes in), ``sample_period``, or one of
+        the law's own parameters (``lam``).  The sweep runs the Cartesian
         product, the last parameter varying fastest.  Or the points
         themselves, ``[{"m1": 1.1, "m2": 0.93}, ...]`` (say, Monte Carlo
         draws), each with the same parameters (:func:`sweep_points`).  A
@@ -524,14 +538,25 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
     if not isinstance(scenario, Scenario):
         raise ParameterError(f"scenario must be a Scenario or None, got "
                              f"{type(scenario).__name__}", field="scenario", value=scenario)
-    parameters, points = sweep_points(grid, scenario)   # bad values fail here, first
-    _send_law_by_value(law)
+    n_jobs = _checked_jobs(n_jobs)
+    if progress is not None and not callable(progress):
+        raise ParameterError("progress must be a function progress(done, total), got "
+                             f"{type(progress).__name__}", field="progress", value=progress)
+    parameters, points = sweep_points(grid, scenario, law)  # bad values fail here, first
+    n_jobs = min(n_jobs, len(points)) if n_jobs > 0 else n_jobs
+    context, used = _backend(backend, n_jobs)
+    if used == "fork" and n_jobs < 0:   # never more workers than points
+        n_jobs = min(joblib.cpu_count() + 1 + n_jobs, len(points))
     token = uuid.uuid4().hex
-    tasks = (joblib.delayed(run_point)(law, scenario, point, analyze, token)
-             for point in points)
+    if used in ("loky", "dask"):
+        shipped = _shipped(law)
+        tasks = (joblib.delayed(run_shipped_point)(shipped, scenario, point, analyze, token)
+                 for point in points)
+    else:
+        tasks = (joblib.delayed(run_point)(law, scenario, point, analyze, token)
+                 for point in points)
     started = time.perf_counter()
     rows, outputs = [], None
-    context, used = _backend(backend, n_jobs)
     with context:
         try:
             with _workers_start_deaf(used == "loky"):
@@ -553,9 +578,35 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
                 warnings.simplefilter("ignore")
                 if outputs is not None:
                     outputs.close()
-    grid = _checked_grid(grid) if hasattr(grid, "items") else None
+    grid = _checked_grid(grid, law) if hasattr(grid, "items") else None
     return SweepResult(law, scenario, parameters, rows, grid, time.perf_counter() - started,
                        used)
+
+
+#: The most worker processes a sweep may ask for.
+MAX_JOBS = 1024
+
+
+def _checked_jobs(n_jobs):
+    allowed = (f"a whole number from 1 to {MAX_JOBS:,}, or -1 for one per CPU "
+               "(-2: all but one, ...)")
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, (int, np.integer)) or \
+            n_jobs == 0 or abs(n_jobs) > MAX_JOBS:
+        raise ParameterError(f"n_jobs: {n_jobs!r} is no number of worker processes",
+                             field="n_jobs", value=n_jobs, allowed=allowed)
+    return int(n_jobs)
+
+
+def _check_gains_read(law, parameters):
+    """A gain the law never reads would be swept without changing a thing."""
+    gains = ("kp", "kv", "ki")
+    unread = [name for name in parameters if name in gains and name not in law.gain_names]
+    if unread:
+        raise ParameterError(f"law {law.name} does not use {', '.join(unread)} (it uses "
+                             f"{', '.join(law.gain_names)}): sweeping it changes nothing",
+                             field="grid", value=unread[0],
+                             allowed=", ".join(name for name in SWEEPABLE
+                                               if name not in gains or name in law.gain_names))
 
 
 def _first_line(err):

@@ -19,6 +19,7 @@ import math
 import os
 import re
 import sys
+import threading
 import time
 
 import numpy as np
@@ -28,6 +29,7 @@ from ..errors import SimulationError
 from ..laws import get_law
 from . import common
 from .common import Column, Table, format_number
+from .stop import stops_at_once
 from .workers import default_jobs
 
 __all__ = ["build_parser", "main", "parse_values", "sweep_figure", "DEFAULT_METRIC",
@@ -310,6 +312,13 @@ def _check_metric(args):
         raise common.UsageError(f"--metric {args.metric} needs --analyze")
 
 
+def _check_metric_for(law, metric):
+    if metric == "ki_limit" and not law.integral_action:
+        raise common.UsageError(f"--metric ki_limit: law {law.name} has no integral action, "
+                                "so no Ki limit (choose a law that reads eps, or another "
+                                "metric)")
+
+
 def _check_dask_options(args):
     if args.dask is None:
         return
@@ -320,7 +329,13 @@ def _check_dask_options(args):
 
 
 def _dask_client(address, timeout):
-    """A client of the scheduler at `address`, or a one-line usage error."""
+    """A client of the scheduler at `address`, with a worker, or a one-line usage error.
+
+    distributed's own timeout does not bound its handshake (a peer that
+    accepts and never answers holds it for ever), so the client is made in
+    a thread of its own, given `timeout` seconds in all; one that did not
+    answer by then is left to end with this process.
+    """
     try:
         import distributed
     except ImportError:
@@ -328,14 +343,33 @@ def _dask_client(address, timeout):
                                 "pip install 'twolink_ctl[dask]'") from None
     # The cluster's own log lines (a lost connection, retries) are not for
     # the terminal: what matters comes back as one line.  These are the
-    # loggers distributed gives levels and handlers of their own.
-    for name in ("distributed", "distributed.client", "distributed.gc"):
+    # loggers distributed gives levels and handlers of their own, and those
+    # of the event loop it runs on.
+    for name in ("distributed", "distributed.client", "distributed.gc", "tornado",
+                 "asyncio"):
         logging.getLogger(name).setLevel(logging.CRITICAL)
-    try:
-        return distributed.Client(address, timeout=timeout)
-    except (OSError, TimeoutError, ValueError, TypeError) as err:
-        raise common.UsageError(f"--dask {address}: no Dask scheduler answers there "
-                                f"({_first_line(err)})") from None
+    made = {}
+
+    def connect():
+        try:
+            made["client"] = client = distributed.Client(address, timeout=timeout)
+            client.wait_for_workers(1, timeout=timeout)
+        except Exception as err:  # noqa: BLE001 - whatever the peer sent: one line
+            made["error"] = err
+
+    thread = threading.Thread(target=connect, name="dask connect", daemon=True)
+    with stops_at_once():
+        thread.start()
+        thread.join(2 * timeout)
+    if "error" in made or thread.is_alive():
+        if "client" in made:
+            with contextlib.suppress(Exception):
+                made["client"].close(timeout=timeout)
+        why = _first_line(made["error"]) if "error" in made else \
+            f"no answer in {format_number(timeout)} s"
+        raise common.UsageError(f"--dask {address}: no Dask scheduler answers there, or it "
+                                f"has no worker ({why})")
+    return made["client"]
 
 
 # -- reporting ------------------------------------------------------------------------------
@@ -350,7 +384,7 @@ def _summary(result, metric):
     counts = _statuses(result)
     words = ", ".join(f"{n} {status}" for status, n in counts.items())
     line = f"{len(result)} point{'s' if len(result) != 1 else ''}: {words}"
-    values = result.column(metric)
+    values = _values(result, metric)
     usable = np.isfinite(values) & ~result.column("diverged")
     if usable.any() and metric != "wall_time":
         best = int(np.nanargmin(np.where(usable, values, np.nan)))
@@ -360,12 +394,18 @@ def _summary(result, metric):
     return line
 
 
+def _values(result, metric):
+    """The column `metric`; NaN where no point has it (every point failed)."""
+    return result.column(metric) if metric in result.columns else \
+        np.full(len(result), math.nan)
+
+
 def _table(result, metric):
     columns = [Column(name, f"[{_unit(name)}]", 10, lambda row, n=name: format_number(row[n]))
                for name in result.parameters]
     unit = METRICS[metric].rpartition(" [")[2].rstrip("]") if "[" in METRICS[metric] else ""
     columns += [Column(metric, f"[{unit}]" if unit else "", 12,
-                       lambda row: format_number(row[metric])),
+                       lambda row: format_number(row.get(metric, math.nan))),
                 Column("status", "", 9, lambda row: row["status"], left=True)]
     return Table(columns)
 
@@ -404,8 +444,9 @@ def run_command(args, parser, argv):
     _check_dask_options(args)
     scenario = common.scenario_from_args(args)
     law = get_law(args.law)
+    _check_metric_for(law, args.metric)
     common.check_laws_fit([law], scenario)
-    sweeps.sweep_points(grid, scenario)   # every point checked before any runs
+    sweeps.sweep_points(grid, scenario, law)   # every point checked before any runs
     client = _dask_client(args.dask, args.dask_timeout) if args.dask else None
     where = {"jobs": args.jobs or (-1 if client is not None else default_jobs())}
     try:
@@ -448,9 +489,10 @@ def _sweep(console, law, grid, scenario, args, jobs, client):
         console.progress.update(done / total, f"{done} of {total} points")
 
     try:
-        result = sweeps.sweep(law, grid, scenario, n_jobs=jobs,
-                              backend="dask" if client is not None else None,
-                              analyze=args.analyze, progress=progress)
+        with stops_at_once():   # this process only waits: a signal may raise at once
+            result = sweeps.sweep(law, grid, scenario, n_jobs=jobs,
+                                  backend="dask" if client is not None else None,
+                                  analyze=args.analyze, progress=progress)
     finally:
         console.progress.clear()
     if result.backend == "loky":   # joblib keeps loky's workers for the next sweep
@@ -532,7 +574,7 @@ def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
     for k, (key, rows) in enumerate(groups.items()):
         rows = sorted(rows, key=lambda row: row[x_name])
         x = np.array([row[x_name] for row in rows])
-        y = np.array([row[metric] for row in rows], dtype=float)
+        y = np.array([row.get(metric, math.nan) for row in rows], dtype=float)
         label = ", ".join(f"{_axis_label(n).split(' [')[0]} = {format_number(v)}"
                           for n, v in zip(others, key)) or None
         ax.plot(x, y, marker="o", label=label, **palette[k % len(palette)])
@@ -541,7 +583,7 @@ def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
             ax.plot(x[diverged], y[diverged], linestyle="none", marker="X", markersize=9,
                     color="#c0392b", label=None if marked else "diverged (value up to then)")
             marked = True
-    values = result.column(metric)
+    values = _values(result, metric)
     finite = values[np.isfinite(values)]
     if finite.size and finite.min() > 0 and finite.max() >= 100 * finite.min():
         ax.set_yscale("log")
