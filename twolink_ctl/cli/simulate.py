@@ -160,8 +160,13 @@ def _row(table, result):
     if result.status == "diverged":
         line += f"  diverged at t = {result.diverged_at:.3g} s"
     elif result.status == "stopped":
-        line += f"  stopped at t = {result.t[-1]:.3g} s (--max-steps)"
+        line += f"  stopped at t = {_stopped_at(result):.3g} s (--max-steps)"
     return line
+
+
+def _stopped_at(result):
+    """Where the solver stopped, which may be before the first sample after t = 0."""
+    return result.t[-1] if result.stopped_at is None else result.stopped_at
 
 
 def torque_limit_line(result):
@@ -379,7 +384,7 @@ def _report(console, out, table, law, outcome):
                       f"({result.divergence_reason}); the run up to then is in "
                       f"{out.path}{os.sep}")
     elif result.status == "stopped":
-        console.error(f"law {law.name} stopped at t = {result.t[-1]:.4g} s: "
+        console.error(f"law {law.name} stopped at t = {_stopped_at(result):.4g} s: "
                       f"{result.stop_reason}; the run up to then is in {out.path}{os.sep}")
     status = "failed" if outcome.writer.problems else result.status
     out.outcome(law.name, status, result.stop_reason)
