@@ -22,8 +22,12 @@ any torque.  This lesson takes both away, for every law in ``tc.LAWS``:
    you can set), the controller believing the nominal arm; the spread of
    the second-half error per law, as a box plot and a table.
 
-Every run goes through ``tc.sweep``: in parallel processes by default, or on
-a Dask cluster with ``--dask ADDRESS`` (``--dask local`` starts one here).
+Every run is a member of a batch (``twolink_ctl.batch``): the runs of one
+diagram, one law with one torque limit and anti-windup mode, are
+integrated together, each to its own tolerance; the batches' chunks go to
+parallel processes by default, or to a Dask cluster with ``--dask
+ADDRESS`` (``--dask local`` starts one here).  A progress line counts the
+runs done.
 
 Writes ``payload.png``, ``payload.csv`` (one row per law, limit, anti-windup
 mode and payload), ``monte_carlo.png``, ``monte_carlo.csv`` (one row per draw
@@ -46,6 +50,7 @@ import numpy as np
 
 import _common
 import twolink_ctl as tc
+from twolink_ctl.batch import BATCH_METHODS, run_batches
 from twolink_ctl.files import atomic_writer
 from twolink_ctl.plotting import style
 
@@ -57,11 +62,13 @@ TF = 10.0
 #: 1e-3 of their value at 50 samples per reference cycle of 2 s.
 SAMPLES_PER_SECOND = 50
 
-#: Solver tolerances of the study: a thousand times looser than the
-#: default, three times fewer right-hand-side calls, and still a hundred
-#: thousand times below the smallest error studied here but exact
-#: computed torque's (which then shows this floor).
-TOLERANCE = 1e-8
+#: Each run's solver tolerances (DOP853, its error taken run by run in a
+#: batch): a hundred times looser than the default, and still far below
+#: every error studied here but exact computed torque's (which then shows
+#: this floor).  Not looser: with a torque limit the right-hand side has
+#: kinks, where at 1e-8 a step's error estimate can miss an error of 1e-5
+#: rad on a run that winds up (tests/test_robustness.py).
+TOLERANCE = 1e-9
 
 #: The payloads [kg], and the coarser grid of ``--quick`` (rounded: 0.3,
 #: not linspace's 0.30000000000000004, in the tables).
@@ -82,7 +89,10 @@ SPREAD = 0.2
 #: The real arm's parameters the Monte Carlo draws.
 DRAWN = ("m1", "m2", "a1", "a2")
 
-DRAWS, QUICK_DRAWS = 200, 24
+DRAWS, QUICK_DRAWS = 1000, 24
+
+#: Members per integration: a law's 1,000 draws in two chunks, one per core.
+CHUNK = 500
 RANDOM_SEED = 20040
 
 #: The metrics kept in the CSV files (columns of ``tc.sweep``'s rows).
@@ -119,23 +129,31 @@ def variants(law, tau_max=TAU_MAX):
 
 # -- 1. payload ------------------------------------------------------------------
 
+def payload_curves(scenario, payloads=PAYLOADS, tau_max=TAU_MAX, laws=None):
+    """``[(curve, batch)]``: each law and variant, and its batch over the payload."""
+    found = []
+    for law in (tc.LAWS if laws is None else laws):
+        for label, changes in variants(law, tau_max):
+            curve = {"law": tc.get_law(law).name, "label": label,
+                     "tau_max": changes.get("tau_max"),
+                     "anti_windup": changes.get("anti_windup")}
+            found.append((curve, (law, [{"payload": float(p)} for p in payloads],
+                                  scenario.replace(**changes))))
+    return found
+
+
 def payload_study(scenario, payloads=PAYLOADS, tau_max=TAU_MAX, laws=None, n_jobs=-1,
-                  backend=None):
-    """One sweep over the payload per law and variant.
+                  backend=None, progress=None):
+    """One batch over the payload per law and variant.
 
     Returns ``[{"law", "label", "tau_max", "anti_windup", "sweep"}]``, one
     entry per curve, ``sweep`` the :class:`~twolink_ctl.SweepResult` over
     ``payload`` [kg] (in the order of `payloads`).
     """
-    curves = []
-    for law in (tc.LAWS if laws is None else laws):
-        for label, changes in variants(law, tau_max):
-            result = tc.sweep(law, {"payload": payloads}, scenario.replace(**changes),
-                              n_jobs=n_jobs, backend=backend)
-            curves.append({"law": tc.get_law(law).name, "label": label,
-                           "tau_max": changes.get("tau_max"),
-                           "anti_windup": changes.get("anti_windup"), "sweep": result})
-    return curves
+    curves = payload_curves(scenario, payloads, tau_max, laws)
+    results = run_batches([batch for _, batch in curves], chunk=CHUNK, n_jobs=n_jobs,
+                          backend=backend, progress=progress)
+    return [{**curve, "sweep": result} for (curve, _), result in zip(curves, results)]
 
 
 def payload_rows(curves):
@@ -218,11 +236,44 @@ def monte_carlo_points(draws, random_seed, spread=SPREAD, nominal=None):
             for row in factors]
 
 
-def monte_carlo_study(scenario, points, laws=None, n_jobs=-1, backend=None):
-    """``{law: SweepResult}``: every law on every drawn arm, through ``tc.sweep``."""
-    return {tc.get_law(law).name: tc.sweep(law, points, scenario, n_jobs=n_jobs,
-                                            backend=backend)
-            for law in (tc.LAWS if laws is None else laws)}
+def monte_carlo_study(scenario, points, laws=None, n_jobs=-1, backend=None, progress=None):
+    """``{law: SweepResult}``: every law on every drawn arm, one batch per law."""
+    laws = [tc.get_law(law) for law in (tc.LAWS if laws is None else laws)]
+    results = run_batches([(law, points, scenario) for law in laws], chunk=CHUNK,
+                          n_jobs=n_jobs, backend=backend, progress=progress)
+    return {law.name: result for law, result in zip(laws, results)}
+
+
+def study(scenario, payloads, points, n_jobs=-1, backend=None, progress=None):
+    """``(curves, {law: SweepResult})``: the payload study and the Monte Carlo,
+    every batch's chunks on the same workers at once."""
+    curves = payload_curves(scenario, payloads)
+    laws = [tc.get_law(law) for law in tc.LAWS]
+    batches = [batch for _, batch in curves] + [(law, points, scenario) for law in laws]
+    results = run_batches(batches, chunk=CHUNK, n_jobs=n_jobs, backend=backend,
+                          progress=progress)
+    found = [{**curve, "sweep": result} for (curve, _), result in zip(curves, results)]
+    return found, {law.name: result for law, result in zip(laws, results[len(curves):])}
+
+
+class ProgressLine:
+    """``robustness: 1,234 of 5,250 runs`` on stderr: rewritten in place on a
+    terminal, else a line at every tenth of the way."""
+
+    def __init__(self, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.shown = -1
+
+    def __call__(self, done, total):
+        tenth = 10 * done // total
+        if self.tty:
+            end = "\n" if done == total else ""
+            print(f"\rrobustness: {done:,} of {total:,} runs", end=end, file=self.stream,
+                  flush=True)
+        elif tenth > self.shown:
+            print(f"robustness: {done:,} of {total:,} runs", file=self.stream, flush=True)
+        self.shown = tenth
 
 
 def monte_carlo_rows(results):
@@ -484,13 +535,14 @@ def run(args):
     payloads = QUICK_PAYLOADS if args.quick else PAYLOADS
     draws = args.draws or (QUICK_DRAWS if args.quick else DRAWS)
     record = _common.record
+    points = monte_carlo_points(draws, args.random_seed)
     with dask_backend(args.dask, args.jobs) as backend:
-        curves = payload_study(scenario, payloads, n_jobs=args.jobs, backend=backend)
-        points = monte_carlo_points(draws, args.random_seed)
-        results = monte_carlo_study(scenario, points, n_jobs=args.jobs, backend=backend)
+        curves, results = study(scenario, payloads, points, n_jobs=args.jobs,
+                                backend=backend, progress=ProgressLine())
 
-    print(f"runs of {args.tf:g} s, {scenario.samples} samples, {scenario.method} at "
-          f"rtol = atol = {record(args, 'tolerance', TOLERANCE, 'g')}; steady error = "
+    print(f"runs of {args.tf:g} s, {scenario.samples} samples, in batches: "
+          f"{BATCH_METHODS[scenario.method]} at rtol = atol = "
+          f"{record(args, 'tolerance', TOLERANCE, 'g')} per run; steady error = "
           f"max |e| over t >= {record(args, 'half', args.tf / 2, 'g')} s")
     record(args, "tf", args.tf, "g")
     print(f"\n1. payload at the tool, unknown to the controller, 0 to "

@@ -26,7 +26,11 @@ def _individual(law, point, scenario=SHORT):
     return tc.simulate(law, scenario, **point)
 
 
-@pytest.mark.parametrize("law", sorted(tc.LAWS))
+#: Example 3.4-1's laws and pd; laws with states and parameters of their own below.
+CLASSIC = ("ct", "ct-gravity", "pd-gravity", "pid", "pd")
+
+
+@pytest.mark.parametrize("law", CLASSIC)
 def test_every_member_is_its_own_run(law):
     batch = integrate_batch(law, POINTS, SHORT)
     assert list(batch.status) == ["ok"] * len(POINTS)
@@ -82,6 +86,10 @@ def test_a_law_written_on_two_vectors_runs_member_by_member():
     assert batch.per_member_law
     for i, point in enumerate(points):
         assert np.max(np.abs(batch.q[i] - _individual(law, point, short).q)) < TOLERANCE
+    # Its rows come from one run per member, a sweep's own.
+    rows = simulate_batch(law, points, short).rows
+    assert rows == [{**run_point(law, short, point), "wall_time": row["wall_time"]}
+                    for point, row in zip(points, rows)]
 
 
 @pytest.mark.skipif(not hasattr(tc, "Param") or "states" not in tc.Law.__dataclass_fields__,

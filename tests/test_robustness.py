@@ -1,7 +1,8 @@
 """The robustness lesson (examples/robustness.py) against independent computations.
 
-Its rows (payload sweep and Monte Carlo) must be exactly what single
-``tc.simulate`` runs of the same arms give; its draws must be reproducible
+Its rows (payload study and Monte Carlo, members of batches) must be what
+single ``tc.simulate`` runs of the same arms give, within the batch's
+accuracy; its draws must be reproducible
 from the random seed and lie within +/-20 % of Example 3.4-1's arm; its
 statistics must be those of its own rows; and a Monte Carlo on a local
 Dask cluster must give the rows of the serial one.
@@ -46,9 +47,20 @@ def lesson():
 
 
 def scenario(tf=TF):
-    """The study's scenario written out here: nominal model, rtol = atol = 1e-8, 50 samples/s."""
+    """The study's scenario written out here: nominal model, rtol = atol = 1e-9, 50 samples/s."""
     return tc.Scenario(model=tc.ArmParams(), tf=tf, samples=int(50 * tf) + 1,
-                       rtol=1e-8, atol=1e-8)
+                       rtol=1e-9, atol=1e-9)
+
+
+def accurate(tf=TF):
+    """The study's scenario at the default tolerances: what its rows must be close to."""
+    return scenario(tf).replace(rtol=tc.Scenario().rtol, atol=tc.Scenario().atol)
+
+
+#: A batch member's metrics against its own accurate run [rad]: each member
+#: is within 1e-8 rad of the exact solution (DOP853 at the study's 1e-9 per
+#: member, its error norm member by member), the accurate run far closer.
+ROW_TOLERANCE = 1e-8
 
 
 def read_csv(path):
@@ -103,11 +115,11 @@ def test_payload_rows_are_single_simulations(quick_run, law, payload, tau_max,
     if anti_windup != "none":
         changes["anti_windup"] = anti_windup
     # The payload is on the real arm only: the controller believes the nominal arm.
-    alone = tc.simulate(law, scenario().replace(payload=payload, **changes))
+    alone = tc.simulate(law, accurate().replace(payload=payload, **changes))
     assert alone.scenario.controller_model.payload == 0.0
     metrics = alone.metrics()
     for name in ("max_error_last_half", "max_error", "rms_error"):
-        assert float(row[name]) == pytest.approx(metrics[name], rel=1e-12, abs=1e-15), name
+        assert float(row[name]) == pytest.approx(metrics[name], rel=0, abs=ROW_TOLERANCE), name
     assert row["diverged"] == str(alone.diverged)
     if tau_max is not None:
         assert float(row["peak_torque1"]) <= tau_max[0] + 1e-9
@@ -123,8 +135,11 @@ def test_recorded_numbers_are_those_of_single_simulations(quick_run):
             ("pid_free_mid", "pid", 1.0, {}),
             ("pid_backcalc_max", "pid", 2.0, {"tau_max": TAU_MAX, "anti_windup": "backcalc"}),
             ("pd_limit_max", "pd", 2.0, {"tau_max": TAU_MAX})):
-        alone = tc.simulate(law, scenario().replace(payload=payload, **changes))
-        assert numbers[key] == f"{alone.metrics()['max_error_last_half']:.2e}", key
+        alone = tc.simulate(law, accurate().replace(payload=payload, **changes))
+        printed, value = float(numbers[key]), alone.metrics()["max_error_last_half"]
+        # Printed to three figures: equal as printed, or within the batch's accuracy.
+        assert numbers[key] == f"{value:.2e}" or abs(printed - value) <= \
+            0.5e-2 * 10 ** math.floor(math.log10(value)) + ROW_TOLERANCE, key
     assert (numbers["tau_max1"], numbers["tau_max2"], numbers["draws"]) == ("60", "25", "4")
     assert numbers["random_seed"] == "11" and numbers["payload_max"] == "2"
 
@@ -151,8 +166,10 @@ def test_anti_windup_keeps_the_arm_where_windup_loses_it():
         assert not diverged[f"limit + {mode}"].any()
         assert 0.8 < error[f"limit + {mode}"][1] < 1.2
     assert not diverged["no limit"].any() and error["no limit"][1] < 0.07
+    # Four batches of different diagrams take their own steps: equal within
+    # their accuracy.
     at_half = [e[0] for e in error.values()]
-    assert max(at_half) - min(at_half) < 1e-12 and 0.014 < at_half[0] < 0.016
+    assert max(at_half) - min(at_half) < 1e-9 and 0.014 < at_half[0] < 0.016
 
 
 def test_unknown_payload_error_grows_as_its_gravity_over_kp(quick_run):
@@ -201,10 +218,10 @@ def test_monte_carlo_rows_are_single_simulations_on_the_drawn_arms(quick_run, la
     rows = [r for r in read_csv(out / "monte_carlo.csv") if r["law"] == law]
     for row in rows[:2]:
         arm = tc.ArmParams(**{k: float(row[k]) for k in ("m1", "m2", "a1", "a2")})
-        alone = tc.simulate(law, scenario().replace(arm=arm))
+        alone = tc.simulate(law, accurate().replace(arm=arm))
         assert alone.scenario.controller_model == tc.ArmParams()
         assert float(row["max_error_last_half"]) == pytest.approx(
-            alone.metrics()["max_error_last_half"], rel=1e-12, abs=1e-15)
+            alone.metrics()["max_error_last_half"], rel=0, abs=ROW_TOLERANCE)
 
 
 def order_statistic(values, fraction):
@@ -264,6 +281,18 @@ def test_limit_payload_is_where_the_reference_needs_more_than_the_limit():
     assert 1.0 < found < 1.2
 
 
+def test_the_progress_line_counts_the_runs():
+    import io
+
+    stream = io.StringIO()
+    line = lesson().ProgressLine(stream)
+    for done in (3, 50, 51, 100):
+        line(done, 100)
+    assert stream.getvalue().splitlines() == [
+        "robustness: 3 of 100 runs", "robustness: 50 of 100 runs",
+        "robustness: 100 of 100 runs"]
+
+
 def test_a_bad_option_is_one_line_and_exit_2(tmp_path):
     out = tmp_path / "out"
     done = subprocess.run([sys.executable, str(SCRIPT), "--draws", "0", "--out", str(out)],
@@ -294,9 +323,8 @@ def test_monte_carlo_on_a_local_dask_cluster_gives_the_serial_rows():
     short = scenario(tf=2.0)
     points, laws = module.monte_carlo_points(4, 2026), ("ct", "pid")
     serial = module.monte_carlo_study(short, points, laws, n_jobs=1)
-    # Worker threads in this process: the lesson's points, sent through
-    # Dask's own scheduler.  tests/test_sweep.py runs a sweep on a cluster
-    # of processes.
+    # Worker threads in this process: the lesson's batches, sent through
+    # Dask's own scheduler; chunks of the same members give the same numbers.
     with distributed.LocalCluster(n_workers=2, processes=False, threads_per_worker=1,
                                   dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as client:
@@ -304,7 +332,7 @@ def test_monte_carlo_on_a_local_dask_cluster_gives_the_serial_rows():
         assert len(client.scheduler_info()["workers"]) == 2
     assert list(clustered) == list(serial) == list(laws)
     for law in serial:
-        assert len(clustered[law]) == 4
+        assert len(clustered[law]) == 4 and clustered[law].backend == "batch+dask"
         for mine, theirs in zip(serial[law].rows, clustered[law].rows):
             assert same_row(mine, theirs), (law, mine, theirs)
 

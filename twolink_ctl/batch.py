@@ -67,6 +67,27 @@ the steps of that chunk only); chunks go to joblib's workers or a Dask
 cluster as a sweep's points do.  A chunk's members are always the same for
 the same points and ``chunk``, so a batch gives the same numbers wherever
 its chunks run.
+
+Laws that take one member at a time
+-----------------------------------
+
+The built-in laws of Example 3.4-1 are written on entries and take rows of
+members as they take floats.  A law of one's own is tried once on the
+batch's first call, all members at once against member by member; one that
+does not take rows (a matrix product on 2-vectors, ``M(q) @ a``) is called
+member by member by :func:`integrate_batch` (correct, at a member's cost
+per call), and :func:`simulate_batch` runs its members one run each, as a
+sweep does, which is then faster.
+
+Stiff members
+-------------
+
+An explicit method pays for a stiff member with small steps for its whole
+chunk.  A stiff study asks for ``method="Radau"`` or ``"BDF"``: their
+Jacobian is block-diagonal, one block per member (``jac_sparsity``), so
+the cost stays linear in N.  A right-hand side with kinks (a torque limit)
+can defeat any step's error estimate at loose tolerances: 1e-9 or tighter
+keeps such members within 1e-8 rad.
 """
 
 from __future__ import annotations
@@ -93,7 +114,7 @@ from .sweep_result import SweepResult
 from .trajectories import reference_entries
 from .validation import finite_number, suggest
 
-__all__ = ["simulate_batch", "integrate_batch", "sweep_batch", "BatchResponse",
+__all__ = ["simulate_batch", "integrate_batch", "sweep_batch", "run_batches", "BatchResponse",
            "BATCH_METHODS", "CHUNK", "MEMBER_NUMBERS", "member_tolerances"]
 
 #: Members per chunk by default: large enough that NumPy's per-call cost is
@@ -888,8 +909,12 @@ def _checked(law, points, scenario):
     return law, points, scenario
 
 
+class _NotOnRows(Exception):
+    """The law's functions do not take rows of members (raised for `apart="runs"`)."""
+
+
 def integrate_batch(law, points, scenario=None, *, method=None, rtol=None, atol=None,
-                    progress=None, per_member_norm=True):
+                    progress=None, per_member_norm=True, _apart="calls"):
     """Integrate the members of `points` as one run: a :class:`BatchResponse`.
 
     Parameters
@@ -939,6 +964,8 @@ def integrate_batch(law, points, scenario=None, *, method=None, rtol=None, atol=
     X0 = _initial_state(plan, members, scenario)
     state_limit, error_limit = _bounds(members, trajectories, group, timepts)
     plan.check_law(0.0, X0)
+    if plan.per_member_law and _apart == "runs":
+        raise _NotOnRows
     report = None if progress is None else (lambda t: progress(t, scenario.tf))
     watch = _Watch(plan, state_limit, error_limit, members.max_steps, report)
 
@@ -1084,7 +1111,16 @@ def _run_chunk(law, scenario, points, options, analyze):
     """The rows of one chunk (in a worker, or here)."""
     started = time.perf_counter()
     try:
-        batch = integrate_batch(law, points, scenario, **options)
+        batch = integrate_batch(law, points, scenario, **options, _apart="runs")
+    except _NotOnRows:
+        # A law whose functions take one member at a time gains nothing from a
+        # batch: its members run as a sweep's points do, one run each.
+        import uuid
+
+        from .sweeps import run_point
+
+        token = uuid.uuid4().hex
+        return [run_point(law, scenario, point, analyze, token) for point in points]
     except SimulationError as err:
         share = (time.perf_counter() - started) / len(points)
         return [{**point, "diverged": False, "status": "failed", "diverged_at": math.nan,
@@ -1109,6 +1145,82 @@ def _run_chunk(law, scenario, points, options, analyze):
         row["reason"] = str(batch.reason[i])
         rows.append(row)
     return rows
+
+
+# -- workers ----------------------------------------------------------------------------
+
+def _shipped(law):
+    """`law` as bytes for a worker: by value where its module is not importable there
+    (a law of a script or a file), by reference otherwise."""
+    import importlib.machinery
+    import sys
+
+    import cloudpickle
+
+    module = sys.modules.get(getattr(law.torque, "__module__", None) or "")
+    by_value = module is not None and module.__name__ != "__main__" and \
+        "." not in module.__name__ and \
+        importlib.machinery.PathFinder.find_spec(module.__name__) is None
+    if by_value:
+        cloudpickle.register_pickle_by_value(module)
+    try:
+        return cloudpickle.dumps(law)
+    finally:
+        if by_value:
+            cloudpickle.unregister_pickle_by_value(module)
+
+
+def _run_shipped_chunk(shipped, scenario, points, options, analyze):
+    import cloudpickle
+
+    return _run_chunk(cloudpickle.loads(shipped), scenario, points, options, analyze)
+
+
+def _workers(backend, n_jobs):
+    """``(context, name)``: joblib's configuration for chunks on `backend`, as a
+    sweep chooses it (:func:`twolink_ctl.sweeps.backend_for`)."""
+    import contextlib
+
+    import joblib
+
+    from .sweeps import backend_for
+
+    name = backend_for(backend, n_jobs)
+    if name == "dask":
+        try:
+            import distributed
+            distributed.get_client()
+        except (ImportError, ValueError):
+            raise ParameterError("backend='dask' needs dask.distributed and a running "
+                                 "distributed.Client", field="backend", value="dask") from None
+    if name == "fork":
+        try:
+            from .forked import ForkedBackend
+        except ImportError:
+            name = "loky"
+        else:
+            return joblib.parallel_config(backend=ForkedBackend()), name
+    if backend is None and name != "loky":
+        return contextlib.nullcontext(), name
+    return joblib.parallel_config(backend=name), name
+
+
+def _in_workers(tasks, n_jobs, backend):
+    """The rows of each task ``(law, scenario, points, options)``, in order, as they come."""
+    import joblib
+
+    context, name = _workers(backend, n_jobs)
+    shipped = {}
+    with context:
+        outputs = joblib.Parallel(n_jobs=n_jobs, return_as="generator")(
+            joblib.delayed(_run_shipped_chunk)(
+                shipped.setdefault(id(law), _shipped(law)), scenario, points, options, False)
+            for law, scenario, points, options in tasks)
+        try:
+            yield from outputs
+        finally:
+            outputs.close()
+    _in_workers.name = name
 
 
 def simulate_batch(law, points, scenario=None, *, chunk=CHUNK, n_jobs=1, backend=None,
@@ -1152,38 +1264,88 @@ def simulate_batch(law, points, scenario=None, *, chunk=CHUNK, n_jobs=1, backend
     """
     law, points, scenario = _checked(law, points, scenario)
     members = _Members(law, scenario, points)      # every point checked before any runs
-    chunk = int(chunk)
-    if chunk < 1:
-        raise ParameterError(f"chunk must be a positive number of members, got {chunk}",
-                             field="chunk", value=chunk)
+    _check_chunk(chunk)
     options = {"method": method, "rtol": rtol, "atol": atol}
-    pieces = [points[start:start + chunk] for start in range(0, len(points), chunk)]
+    if analyze:
+        # The linearised columns are made in this process, member by member.
+        result = run_batches([(law, points, scenario, options)], chunk=chunk, n_jobs=n_jobs,
+                             backend=backend, progress=progress)[0]
+        from .sweeps import _analysis_columns
+
+        for i, row in enumerate(result.rows):
+            reason = row.pop("reason")
+            wall = row.pop("wall_time")
+            row.update(_analysis_columns(law, members.member_scenario(i)))
+            row["wall_time"], row["reason"] = wall, reason
+        return dataclasses.replace(result, rows=result.rows)
+    return run_batches([(law, points, scenario, options)], chunk=chunk, n_jobs=n_jobs,
+                       backend=backend, progress=progress)[0]
+
+
+def run_batches(batches, *, chunk=CHUNK, n_jobs=1, backend=None, progress=None):
+    """Several batches at once: every chunk of every batch on the same workers.
+
+    Parameters
+    ----------
+    batches : sequence of tuples
+        ``(law, points, scenario)`` or ``(law, points, scenario, options)``,
+        `options` a dict of :func:`integrate_batch`'s ``method``, ``rtol``,
+        ``atol``.  Batches of different diagrams (laws, torque limits) run
+        side by side, which a single batch cannot.
+    chunk, n_jobs, backend :
+        As for :func:`simulate_batch`; the chunks of all batches are one
+        list of tasks, so that small batches fill the workers too.
+    progress : callable, optional
+        ``progress(done, total)`` in members, after each chunk.
+
+    Returns
+    -------
+    list of SweepResult
+        One per batch, in order.
+    """
+    _check_chunk(chunk)
+    tasks, shapes, total = [], [], 0
+    for batch in batches:
+        law, points, scenario = _checked(*batch[:3])
+        options = dict(batch[3]) if len(batch) > 3 else {}
+        _Members(law, scenario, points)             # every point checked before any runs
+        pieces = [points[start:start + chunk] for start in range(0, len(points), chunk)]
+        shapes.append((law, scenario, tuple(points[0]), len(pieces)))
+        tasks += [(law, scenario, piece, {"method": None, "rtol": None, "atol": None,
+                                          **options}) for piece in pieces]
+        total += len(points)
     started = time.perf_counter()
-    rows, used = [], "batch"
+    done, outputs = 0, []
     if n_jobs == 1 and backend in (None, "sequential"):
-        for piece in pieces:
-            rows += _run_chunk(law, scenario, piece, options, analyze)
+        used = "batch"
+        results = (_run_chunk(law, scenario, piece, options, False)
+                   for law, scenario, piece, options in tasks)
+        for rows in results:
+            outputs.append(rows)
+            done += len(rows)
             if progress is not None:
-                progress(len(rows), len(points))
+                progress(done, total)
     else:
-        import joblib
+        outputs_of = _in_workers(tasks, n_jobs, backend)
+        for rows in outputs_of:
+            outputs.append(rows)
+            done += len(rows)
+            if progress is not None:
+                progress(done, total)
+        used = f"batch+{_in_workers.name}"
+    elapsed = time.perf_counter() - started
+    found, at = [], 0
+    for law, scenario, parameters, count in shapes:
+        rows = [row for piece in outputs[at:at + count] for row in piece]
+        at += count
+        found.append(SweepResult(law, scenario, parameters, rows, None, elapsed, used))
+    return found
 
-        from .sweeps import _backend, _send_law_by_value
 
-        _send_law_by_value(law)
-        context, name = _backend(backend, n_jobs)
-        used = f"batch+{name}"
-        with context:
-            outputs = joblib.Parallel(n_jobs=n_jobs, return_as="generator")(
-                joblib.delayed(_run_chunk)(law, scenario, piece, options, analyze)
-                for piece in pieces)
-            for piece_rows in outputs:
-                rows += piece_rows
-                if progress is not None:
-                    progress(len(rows), len(points))
-    del members
-    return SweepResult(law, scenario, tuple(points[0]), rows, None,
-                       time.perf_counter() - started, used)
+def _check_chunk(chunk):
+    if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+        raise ParameterError(f"chunk must be a positive whole number of members, got "
+                             f"{chunk!r}", field="chunk", value=chunk)
 
 
 def sweep_batch(law, grid, scenario=None, n_jobs=1, backend=None, analyze=False,
