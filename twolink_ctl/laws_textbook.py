@@ -185,8 +185,8 @@ RHO = Param(50.0, unit="rad/s^2", low=0.0, high=1e6, symbol=r"\rho",
 
 #: ``phi`` [rad/s]: the boundary layer.  The error ends in or near the
 #: layer ``||s|| <= phi``, where ``|e|`` is at most about ``phi / lam``
-#: (0.02 rad); on the run above it ends at 4.4e-3 rad, against 0.11 rad
-#: for ``ct``.  Inside, ``w`` is the gain ``rho / phi`` (500 1/s) on ``s``:
+#: (0.02 rad); on the run above the error over the second half of the
+#: run stays within 4.4e-3 rad, against 0.11 rad for ``ct``.  Inside, ``w`` is the gain ``rho / phi`` (500 1/s) on ``s``:
 #: smooth, and far below what a solver or a 1 ms sampled controller meets
 #: as stiff.
 PHI = Param(0.1, unit="rad/s", low=1e-9, high=1e3, symbol=r"\phi",
@@ -201,10 +201,11 @@ KD = Param(20.0, unit="N m s/rad", low=0.0, high=1e6, symbol="k_d",
            help="damping on the sliding variable s")
 
 #: ``gamma`` [kg s^2/(m^2 rad)]: the adaptation gain.  On Example 3.4-1's
-#: run with an unknown 1 kg payload, ``gamma = 5`` brings the estimates
-#: within 1e-4 kg of the true masses and the error below 1e-6 rad by the
-#: end of the 10 s run (``gamma = 1``: 8e-5 kg and 7e-6 rad).  Larger
-#: values learn faster but make the estimates follow every transient.
+#: run with an unknown 1 kg payload, ``gamma = 5`` ends the 10 s run with
+#: a tracking error below 1e-6 rad over its last second and the estimates
+#: within 3e-5 kg of the true masses (``gamma = 1``: 8e-6 rad, 8e-5 kg).
+#: Larger values learn faster but make the estimates follow every
+#: transient of the error.
 GAMMA = Param(5.0, unit="kg s^2/(m^2 rad)", low=0.0, high=1e6, symbol=r"\gamma",
               help="adaptation gain of theta_hat")
 
