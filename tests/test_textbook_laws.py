@@ -168,8 +168,9 @@ def test_the_defaults_figures_of_the_docstrings():
     assert max(ct.metrics()["peak_torque"]) == pytest.approx(59.0, abs=0.5)
     for result, peak in ((ct, 11.0), (robust, 24.0)):
         model = tc.ArmParams()
+        rest = result.tau - tc.nonlinear_torque(result.q, result.dq, model)
         u = np.linalg.solve(np.moveaxis(tc.mass_matrix(result.q, model), -1, 0),
-                            (result.tau - tc.nonlinear_torque(result.q, result.dq, model)).T[..., None])[..., 0]
+                            rest.T[..., None])[..., 0]
         eta = tc.forward_dynamics(result.q, result.dq, result.tau, arm) - u.T
         assert np.max(np.linalg.norm(eta, axis=0)) == pytest.approx(peak, abs=0.6)
     for gamma, error, kg in ((5.0, 1e-6, 3e-5), (1.0, 8e-6, 8e-5)):
