@@ -187,8 +187,9 @@ RHO = Param(50.0, unit="rad/s^2", low=0.0, high=1e6, symbol=r"\rho",
 #: layer ``||s|| <= phi``, where ``|e|`` is at most about ``phi / lam``
 #: (0.02 rad); on the run above the error over the second half of the
 #: run stays within 4.4e-3 rad, against 0.11 rad for ``ct``.  Inside,
-#: ``w`` is the gain ``rho / phi`` (500 1/s) on ``s``: smooth, and far below what a solver or a 1 ms sampled controller meets
-#: as stiff.
+#: ``w`` is the gain ``rho / phi`` (500 1/s) on ``s``: smooth, and at
+#: a 1 ms sample period 0.5 per period, inside the 2 a sampled loop's
+#: first-order gain may reach.
 PHI = Param(0.1, unit="rad/s", low=1e-9, high=1e3, symbol=r"\phi",
             help="width of the boundary layer of w")
 
