@@ -400,3 +400,33 @@ def test_lesson_page_output_names_the_folder_its_command_writes(page):
     assert command, f"{source.name} shows no 'python examples/NAME.py' command"
     folder = command.group(2) or f"results/examples/{command.group(1)}"
     assert f"files written to {folder.rstrip('/')}/:" in page.read_text(encoding="utf-8")
+
+
+#: The lesson pages (the robustness study is a page of its own, not a lesson).
+LESSONS = sorted((DOCS / "examples").glob("*.md"))
+
+
+@pytest.mark.parametrize("page", LESSONS, ids=lambda p: p.stem)
+def test_a_lesson_opens_with_what_you_learn_and_ends_with_exercises(page):
+    """What the student will learn first; then three or more exercises, each
+    with a hint, as the page's last section."""
+    text = page.read_text(encoding="utf-8")
+    sections = re.findall(r"^## (.+)$", text, re.MULTILINE)
+    assert sections[0] == "What you will learn", sections
+    assert sections[-1] == "Exercises", sections
+    exercises = text[text.index("\n## Exercises"):]
+    parts = re.split(r"^### ", exercises, flags=re.MULTILINE)[1:]
+    assert len(parts) >= 3, f"{page.name}: {len(parts)} exercises"
+    for part in parts:
+        assert '??? tip "Hint"' in part, f"{page.name}: no hint for {part.splitlines()[0]!r}"
+
+
+def test_every_example_script_has_a_page_the_home_page_links():
+    home = (DOCS / "index.md").read_text(encoding="utf-8")
+    scripts = sorted(p.stem for p in (DOCS.parent / "examples").glob("*.py")
+                     if not p.name.startswith("_"))
+    for name in scripts:
+        page = "robustness.md" if name == "robustness" else f"examples/{name}.md"
+        assert (DOCS / page).is_file(), name
+        assert f"]({page})" in home, f"the home page does not link {page}"
+    assert "pip install -e '.[test]'" in home
