@@ -1,7 +1,8 @@
 """Robustness: an unknown payload, a torque limit, and a Monte Carlo over the arm.
 
 Example 3.4-1 lets the controller know the arm exactly and the motors give
-any torque.  This lesson takes both away, for every law in ``tc.LAWS``:
+any torque.  This lesson takes both away, for the laws of the lessons
+(:data:`LAWS`: Example 3.4-1's four and ``pd``):
 
 1. **Payload.**  A point mass ``m_p`` at the tool, 0 to 2 kg, that the
    controller is not told of (it believes the nominal arm).  The steady
@@ -80,6 +81,10 @@ QUICK_PAYLOADS = np.round(np.linspace(0.0, 2.0, 5), 12)
 #: heaviest payload (about 83 and 35 N m at 2 kg).
 TAU_MAX = (60.0, 25.0)
 
+#: The laws studied: the lessons' (the textbook's robust and adaptive laws
+#: have lessons of their own).
+LAWS = ("ct", "ct-gravity", "pd-gravity", "pid", "pd")
+
 #: Anti-windup modes tried for laws with integral action.
 ANTI_WINDUP = ("clamp", "backcalc")
 
@@ -132,7 +137,7 @@ def variants(law, tau_max=TAU_MAX):
 def payload_curves(scenario, payloads=PAYLOADS, tau_max=TAU_MAX, laws=None):
     """``[(curve, batch)]``: each law and variant, and its batch over the payload."""
     found = []
-    for law in (tc.LAWS if laws is None else laws):
+    for law in (LAWS if laws is None else laws):
         for label, changes in variants(law, tau_max):
             curve = {"law": tc.get_law(law).name, "label": label,
                      "tau_max": changes.get("tau_max"),
@@ -238,7 +243,7 @@ def monte_carlo_points(draws, random_seed, spread=SPREAD, nominal=None):
 
 def monte_carlo_study(scenario, points, laws=None, n_jobs=-1, backend=None, progress=None):
     """``{law: SweepResult}``: every law on every drawn arm, one batch per law."""
-    laws = [tc.get_law(law) for law in (tc.LAWS if laws is None else laws)]
+    laws = [tc.get_law(law) for law in (LAWS if laws is None else laws)]
     results = run_batches([(law, points, scenario) for law in laws], chunk=CHUNK,
                           n_jobs=n_jobs, backend=backend, progress=progress)
     return {law.name: result for law, result in zip(laws, results)}
@@ -248,7 +253,7 @@ def study(scenario, payloads, points, n_jobs=-1, backend=None, progress=None):
     """``(curves, {law: SweepResult})``: the payload study and the Monte Carlo,
     every batch's chunks on the same workers at once."""
     curves = payload_curves(scenario, payloads)
-    laws = [tc.get_law(law) for law in tc.LAWS]
+    laws = [tc.get_law(law) for law in LAWS]
     batches = [batch for _, batch in curves] + [(law, points, scenario) for law in laws]
     results = run_batches(batches, chunk=CHUNK, n_jobs=n_jobs, backend=backend,
                           progress=progress)
@@ -441,6 +446,7 @@ def record_payload(args, curves, scenario):
     record(args, "payload_mid", payload[int(np.argmin(np.abs(payload - payload[-1] / 2)))], "g")
     record(args, "payload_points", len(payload), "d")
     record(args, "backcalc_gain", scenario.backcalc_gain, "g")
+    record(args, "chunk", CHUNK, "d")
 
 
 def record_monte_carlo(args, statistics):

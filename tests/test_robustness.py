@@ -89,8 +89,9 @@ def test_quick_run_writes_its_files(quick_run):
     payload, monte_carlo = read_csv(out / "payload.csv"), read_csv(out / "monte_carlo.csv")
     # Five payloads for each law and variant: 2 variants, and 4 for pid.
     variants = {(r["law"], r["tau_max1"], r["anti_windup"]) for r in payload}
-    assert len(variants) == 2 * len(tc.LAWS) + 2 and len(payload) == 5 * len(variants)
-    assert len(monte_carlo) == 4 * len(tc.LAWS)
+    laws = lesson().LAWS
+    assert len(variants) == 2 * len(laws) + 2 and len(payload) == 5 * len(variants)
+    assert len(monte_carlo) == 4 * len(laws)
     assert not list(out.glob(".*.part"))
     assert f"files written to {out}/:" in text
 
@@ -234,7 +235,7 @@ def test_printed_table_is_the_spread_of_the_rows(quick_run):
     text, out = quick_run
     rows = read_csv(out / "monte_carlo.csv")
     number = r"([-+]?\d\.\d+e[-+]\d+|diverged)"
-    for law in tc.LAWS:
+    for law in lesson().LAWS:
         line = re.search(rf"^ +{re.escape(law)} +{number} +{number} +{number} +(\d+) of 4$",
                          text, re.MULTILINE)
         assert line, f"no table line for {law} in:\n{text}"

@@ -29,12 +29,21 @@ def seconds(value, unit="s"):
 
 
 def spread(figure, unit="s", suffix=None):
-    """``median (min-max)`` of a spread dict."""
-    if suffix is not None:
-        return f"{figure['median']:.2f}{suffix} ({figure['min']:.2f}-{figure['max']:.2f})"
-    scale = {"s": 1.0, "ms": 1e3}[unit]
-    return (f"{figure['median'] * scale:.3g} {unit} "
-            f"({figure['min'] * scale:.3g}-{figure['max'] * scale:.3g})")
+    """``median (min to max)`` of a spread dict, for prose: one range, written with "to"."""
+    scale = 1.0 if suffix is not None else {"s": 1.0, "ms": 1e3}[unit]
+    after = suffix if suffix is not None else f" {unit}"
+    return (f"{number(figure['median'] * scale)}{after} "
+            f"({number(figure['min'] * scale)} to {number(figure['max'] * scale)}{after})")
+
+
+def median(figure, scale=1.0):
+    """A table cell: the median of a spread dict, one number."""
+    return number(figure["median"] * scale)
+
+
+def interval(figure, scale=1.0):
+    """A table cell for a range: ``min to max``."""
+    return f"{number(figure['min'] * scale)} to {number(figure['max'] * scale)}"
 
 
 def table(header, rows):
@@ -61,18 +70,20 @@ def simulate_table(section):
     for law, case in section["laws"].items():
         plain = case.get("python_control_s")
         rows.append([
-            f"`{law}`", spread(case["simulate_s"], "ms"), spread(case["flat_solve_ivp_s"], "ms"),
-            spread(case["ratio"], suffix="x"), spread(case["cpu_ratio"], suffix="x"),
-            f"{case['rhs_calls']} / {case['flat_rhs_calls']}",
-            spread(case["floor_ratio"], suffix="x"),
-            "" if plain is None else f"{seconds(plain)} ({case['python_control_over_compiled']:.1f}x)",
-            "" if plain is None else f"{case['compiled_minus_python_control']:.1g}"])
+            f"`{law}`", median(case["simulate_s"], 1e3), median(case["flat_solve_ivp_s"], 1e3),
+            median(case["ratio"]), interval(case["ratio"]), median(case["cpu_ratio"]),
+            case["rhs_calls"], case["flat_rhs_calls"], median(case["floor_ratio"]),
+            "" if plain is None else number(plain),
+            "" if plain is None else number(case["python_control_over_compiled"], 2),
+            "" if plain is None else number(case["compiled_minus_python_control"], 1)])
     caption = (f"{solver['method']}, rtol {solver['rtol']:.0e}, atol {solver['atol']:.0e}; "
-               f"target {TARGETS['simulate']} the flat `solve_ivp`.\n")
+               f"target {TARGETS['simulate']} the flat `solve_ivp`.  Times and ratios are "
+               "medians over the repeats; the ratio's range is their smallest to largest.\n")
     return caption + "\n" + table(
-        ["law", "`tc.simulate`", "flat `solve_ivp`", "ratio", "ratio of CPU times",
-         "RHS calls (diagram / flat)", "flat RHS through `input_output_response`",
-         "python-control's own evaluation (x compiled)",
+        ["law", "`tc.simulate` [ms]", "flat `solve_ivp` [ms]", "ratio", "ratio, range",
+         "ratio of CPU times", "RHS calls, diagram", "RHS calls, flat",
+         "flat RHS through `input_output_response`, ratio",
+         "python-control's own evaluation [s]", "its time over the compiled one",
          "max abs difference, compiled vs python-control"], rows)
 
 
@@ -86,16 +97,21 @@ def error(value):
 
 
 def work_precision_table(table_by_law):
+    """Three tables, one figure per cell: the error, the RHS calls, the time."""
     laws = list(table_by_law)
     first = table_by_law[laws[0]]
-    rows = []
-    for index, row in enumerate(first):
-        entries = [table_by_law[law][index] for law in laws]
-        rows.append([row["method"], tolerance(row)]
-                    + [f"{error(e['max_error_rad'])}, {e['rhs_calls']}, "
-                       f"{seconds(e['wall_s']['median'], 'ms')}" for e in entries])
-    return table(["method", "rtol (/ atol)"] + [f"`{law}`: error, RHS calls, time"
-                                                for law in laws], rows)
+    parts = []
+    for title, cell in (
+            ("Largest error in q [rad]", lambda e: error(e["max_error_rad"])),
+            ("Right-hand-side calls", lambda e: e["rhs_calls"]),
+            ("Wall time [ms], median", lambda e: number(e["wall_s"]["median"] * 1e3))):
+        rows = []
+        for index, row in enumerate(first):
+            rows.append([row["method"], tolerance(row)]
+                        + [cell(table_by_law[law][index]) for law in laws])
+        parts.append(f"{title}:\n\n" + table(["method", "rtol (/ atol)"]
+                                              + [f"`{law}`" for law in laws], rows))
+    return "\n".join(parts)
 
 
 def _setting(choice):
@@ -109,37 +125,35 @@ def _setting(choice):
 def default_line(choice):
     if choice is None:
         return "No candidate kept every law within the goal.\n"
-    drake = choice["drake"]
     return (f"Cheapest setting within {choice['goal_rad']:.0e} rad on every sample of every "
-            f"law: {_setting(choice)}).  Drake: {seconds(drake['wall_s'], 'ms')} at "
-            f"{drake['error_rad']:.0e} rad, {drake['source']}.\n")
+            f"law: {_setting(choice)}).\n")
 
 
 def accurate_line(choice):
     if choice is None:
-        return "No candidate kept every law within Drake's accuracy.\n"
-    drake = choice["drake"]
-    line = (f"Cheapest setting within Drake's {drake['error_rad']:.0e} rad on every law: "
-            f"{_setting(choice)}: {choice['wall_s_per_run'] / drake['wall_s']:.1f}x Drake's "
-            f"{seconds(drake['wall_s'], 'ms')}; goal <= 2x).")
+        return "No candidate kept every law within 1e-8 rad.\n"
+    goal = choice.get("goal_rad", 1e-8)
+    line = f"Cheapest setting within {goal:.0e} rad on every law: {_setting(choice)})."
     floors = choice.get("floors")
     if floors:
         line += (f"  At that setting the same equations as one flat function take "
                  f"{seconds(floors['flat_solve_ivp_s'], 'ms')} in `solve_ivp`, and "
                  f"{seconds(floors['flat_through_input_output_response_s'], 'ms')} through "
                  f"`control.input_output_response` (medians over the laws).")
-    return line + "\n"
+    return line + "  Drake at equal error: the ensemble section.\n"
 
 
 def cli_table(cli):
-    rows = [["`python -c \"import control\"`", spread(cli["import_control_s"]), "", "", ""]]
+    rows = [["`python -c \"import control\"`", median(cli["import_control_s"]), "", "", "",
+             ""]]
     for name, case in cli.items():
         if name == "import_control_s":
             continue
-        rows.append([f"`python -m twolink_ctl.{name}`", spread(case["s"]),
-                     spread(case["minus_import_s"]), TARGETS.get(name, ""),
-                     case["exit"]])
-    return table(["command", "time", "more than the import", "target", "exit status"], rows)
+        rows.append([f"`python -m twolink_ctl.{name}`", median(case["s"]),
+                     median(case["minus_import_s"]), interval(case["minus_import_s"]),
+                     TARGETS.get(name, ""), case["exit"]])
+    return table(["command", "time [s]", "more than the import [s]",
+                  "more than the import, range [s]", "target", "exit status"], rows)
 
 
 def sweep_line(sweep):
