@@ -260,3 +260,19 @@ def test_a_dask_cluster_gives_the_serial_batch():
         assert {k: v for k, v in a.items() if k != "wall_time"} == \
             {k: v for k, v in b.items() if k != "wall_time"}
 
+
+
+def test_the_performance_page_shows_the_committed_ensemble_benchmark():
+    import json
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    sys.path.insert(0, str(root / "tests" / "benchmarks"))
+    import performance_tables
+
+    results = sorted((root / "tests" / "benchmarks" / "results" / "ensemble").glob("*.json"))
+    assert results, "no ensemble benchmark committed"
+    page = (root / "docs" / "performance.md").read_text()
+    shown = page.split("<!-- ensemble -->\n")[1].split("<!-- /ensemble -->")[0]
+    assert shown == performance_tables.ensemble_markdown(json.loads(results[-1].read_text()))

@@ -1357,10 +1357,15 @@ def sweep_batch(law, grid, scenario=None, n_jobs=1, backend=None, analyze=False,
     """
     from .sweeps import _checked_grid, sweep_points
 
+    import inspect
+
     law = get_law(law)
     scenario = Scenario() if scenario is None else scenario
-    parameters, points = sweep_points(grid, scenario)
+    # A sweep's checks of the grid, a law's own parameters among them.
+    by_law = {"law": law} if "law" in inspect.signature(sweep_points).parameters else {}
+    parameters, points = sweep_points(grid, scenario, **by_law)
     result = simulate_batch(law, points, scenario, chunk=chunk, n_jobs=n_jobs,
                             backend=backend, analyze=analyze, progress=progress)
-    return dataclasses.replace(result, parameters=parameters,
-                               grid=_checked_grid(grid) if hasattr(grid, "items") else None)
+    return dataclasses.replace(
+        result, parameters=parameters,
+        grid=_checked_grid(grid, **by_law) if hasattr(grid, "items") else None)
