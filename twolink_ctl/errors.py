@@ -9,7 +9,19 @@ and line where they are known, and what is allowed.
 
 from __future__ import annotations
 
-__all__ = ["ParameterError", "SimulationError"]
+__all__ = ["ParameterError", "SimulationError", "first_line"]
+
+
+def first_line(err):
+    """One line for an exception: an OS error's own words, else its message's first line.
+
+    >>> first_line(OSError(28, "No space left on device")), first_line(KeyError())
+    ('No space left on device', 'KeyError')
+    """
+    if isinstance(err, OSError) and err.strerror:
+        return err.strerror
+    lines = str(err).strip().splitlines()
+    return lines[0] if lines else type(err).__name__
 
 
 class ParameterError(ValueError):

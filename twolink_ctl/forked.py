@@ -1,34 +1,25 @@
-"""Worker processes forked from this one: the pool of the commands and of sweeps.
+"""Worker processes forked from this one: the one pool of the commands and of sweeps.
 
-A worker forked from this process starts in milliseconds, with every
-module already imported and every law already registered (one loaded from
-a student's file too); joblib's default, loky, starts each worker as a new
-interpreter, which must import python-control first (1.2-2.5 s on a 2-core
-machine, a quarter of a 64-point sweep).
+A worker forked from this process starts in milliseconds, with every module
+imported and every law registered (one loaded from a student's file too);
+joblib's default, loky, starts a new interpreter that imports python-control
+first (1.2-2.5 s on a 2-core machine).  :class:`WorkerPool` is the standard
+library's :class:`~concurrent.futures.ProcessPoolExecutor` on ``fork`` with
+its workers forked at once; :class:`ForkedBackend` is that pool as a joblib
+backend, for sweeps; :mod:`twolink_ctl.cli.workers` uses it directly.
 
-:class:`WorkerPool` is the standard library's
-:class:`~concurrent.futures.ProcessPoolExecutor` with the ``fork`` start
-method, its workers forked at once, and :class:`ForkedBackend` is that pool
-behind joblib's backend interface, so that a sweep is still a
-``joblib.Parallel`` call.  The command-line tools use the pool itself
-(:mod:`twolink_ctl.cli.workers`).  Its rules:
+* A worker ignores SIGINT, SIGTERM and SIGHUP, which a terminal, ``timeout``
+  or ``kill -- -PGID`` send to the whole group: its parent kills (SIGKILL)
+  and joins it, and needs no lock a worker may hold for that.  On Linux a
+  worker dies with its parent, so a parent killed outright leaves none.
+* A fork that fails stops the workers forked so far and is a one-line
+  :class:`~twolink_ctl.SimulationError`; so is a worker that dies or whose
+  task calls ``sys.exit``.
+* What travels is pickled with the pool's own ``reducers``, not a global
+  registration.
 
-* A worker ignores SIGINT, SIGTERM and SIGHUP: a terminal, ``timeout`` or
-  ``kill -- -PGID`` signal the whole process group, and stopping the
-  workers is their parent's job.  The parent kills them (SIGKILL) and joins
-  them; no lock they may hold is one the parent needs for that.  On Linux a
-  worker also dies with its parent, so that a parent killed outright leaves
-  no worker behind.
-* Never more workers than asked for (callers ask for no more than they
-  have tasks); a fork that fails stops the workers already forked and is a
-  :class:`~twolink_ctl.SimulationError` of one line.
-* A worker that dies, or whose task calls ``sys.exit``, is a
-  :class:`~twolink_ctl.SimulationError` in the parent.
-* What travels between the processes is pickled with the pool's own
-  reducers (``reducers``), never with a global registration.
-
-A fork is safe only where no other thread runs (a lock another thread
-holds at the fork stays held for ever in the child): :func:`fork_is_safe`.
+A fork is safe only where no other thread runs (a lock another thread holds
+at the fork stays held for ever in the child): :func:`fork_is_safe`.
 """
 
 from __future__ import annotations
@@ -173,7 +164,11 @@ class WorkerPool:
             self.stop()
             raise SimulationError(f"cannot start {processes} worker processes: "
                                   f"{failure.strerror or failure} (ask for fewer jobs)")
-        self.result(started)
+        try:
+            self.result(started)
+        except BaseException:
+            self.stop()
+            raise
 
     def submit(self, function, *args):
         """Run ``function(*args)`` in a worker; a future for :meth:`result`."""

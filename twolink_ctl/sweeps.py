@@ -62,7 +62,7 @@ import warnings
 
 import numpy as np
 
-from .errors import ParameterError, SimulationError
+from .errors import ParameterError, SimulationError, first_line
 from . import parameters
 from .laws import get_law
 from .scenario import Scenario
@@ -298,7 +298,7 @@ def run_point(law, scenario, point, analyze=False, token=None):
         result = simulate(law, point_scenario, system=system)
     except Exception as err:  # noqa: BLE001 - a law's own bug fails its point, not the sweep
         reason = str(err) if isinstance(err, SimulationError) else \
-            f"law {law.name}: {type(err).__name__}: {_first_line(err)}"
+            f"law {law.name}: {type(err).__name__}: {first_line(err)}"
         row.update(diverged=False, status="failed", diverged_at=math.nan, nfev=0,
                    reason=reason)
     else:
@@ -566,10 +566,10 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
                 if progress is not None:
                     progress(len(rows), len(points))
         except concurrent.futures.BrokenExecutor as err:
-            raise SimulationError(f"the sweep lost a worker process: {_first_line(err)}") \
+            raise SimulationError(f"the sweep lost a worker process: {first_line(err)}") \
                 from None
         except _cluster_failures(backend) as err:
-            raise SimulationError(f"the sweep's Dask cluster failed: {_first_line(err)}") \
+            raise SimulationError(f"the sweep's Dask cluster failed: {first_line(err)}") \
                 from None
         finally:
             # However the loop ended: an unfinished generator stops (and,
@@ -607,11 +607,6 @@ def _check_gains_read(law, parameters):
                              field="grid", value=unread[0],
                              allowed=", ".join(name for name in SWEEPABLE
                                                if name not in gains or name in law.gain_names))
-
-
-def _first_line(err):
-    lines = str(err).strip().splitlines()
-    return lines[0] if lines else type(err).__name__
 
 
 def stop_workers():

@@ -21,11 +21,10 @@ import warnings
 from pathlib import Path
 
 from .. import analysis, report
-from ..errors import SimulationError
+from ..errors import SimulationError, first_line
 from ..files import atomic_writer
 from ..laws import get_law
 from . import common
-from .output import failure_reason
 from .workers import default_jobs, results_in_stages
 
 __all__ = ["build_parser", "main", "write_reports", "MAX_TIMES", "MAX_POINTS"]
@@ -154,7 +153,7 @@ def write_figures(law, result, out, fmt, names=None):
         paths = [Path(out) / f"{result.law.name}_{name}.{fmt}" for name in names]
         writer.written += [path for path in paths if _written_since(path, started)]
         writer.problems.append(f"cannot write the figures of law {result.law.name} "
-                               f"into {out}: {failure_reason(err)}")
+                               f"into {out}: {first_line(err)}")
     return writer
 
 

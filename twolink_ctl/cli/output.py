@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 
 from .. import files
-from ..errors import ParameterError
+from ..errors import ParameterError, first_line
 from .stop import UsageError, signals_deferred
 
 try:
@@ -47,7 +47,7 @@ except ImportError:  # not POSIX: folders are not locked
     fcntl = None
 
 __all__ = ["OutputRun", "FileWriter", "LOCK_NAME", "RECORD_NAME", "RUN_STATUSES",
-           "OUTCOMES", "versions", "failure_reason"]
+           "OUTCOMES", "versions"]
 
 #: The lock file of a folder in use (removed again when the run ends).
 LOCK_NAME = ".twolink_ctl.lock"
@@ -79,14 +79,6 @@ def versions():
     return found
 
 
-def failure_reason(err):
-    """One line for an exception raised while writing a file."""
-    if isinstance(err, OSError) and err.strerror:
-        return err.strerror
-    text = str(err).strip().splitlines()
-    return text[0] if text else type(err).__name__
-
-
 class FileWriter:
     """Writes files one by one; one that cannot be written is noted, not fatal.
 
@@ -111,7 +103,7 @@ class FileWriter:
         except (OSError, ValueError, ArithmeticError, RuntimeError) as err:
             # A full disk, a folder in the way, or a figure that the
             # renderer cannot draw: this file is lost, the run goes on.
-            self.problems.append(f"cannot write {path}: {failure_reason(err)}")
+            self.problems.append(f"cannot write {path}: {first_line(err)}")
             return False
         self.written.append(Path(path))
         return True

@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from .. import sweeps
-from ..errors import SimulationError
+from ..errors import SimulationError, first_line
 from ..laws import get_law
 from . import common
 from .common import Column, Table, format_number
@@ -205,11 +205,6 @@ def _help(name):
     return f"{what} [{_unit(name)}]"
 
 
-def _first_line(err):
-    lines = str(err).strip().splitlines()
-    return lines[0] if lines else type(err).__name__
-
-
 def _hyphenated(word):
     word = str(word)
     if not word.startswith("--model_"):
@@ -365,7 +360,7 @@ def _dask_client(address, timeout):
         if "client" in made:
             with contextlib.suppress(Exception):
                 made["client"].close(timeout=timeout)
-        why = _first_line(made["error"]) if "error" in made else \
+        why = first_line(made["error"]) if "error" in made else \
             f"no answer in {format_number(timeout)} s"
         raise common.UsageError(f"--dask {address}: no Dask scheduler answers there, or it "
                                 f"has no worker ({why})")
