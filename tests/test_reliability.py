@@ -135,6 +135,20 @@ def test_1_a_signal_to_the_group_with_an_idle_worker(tmp_path, module, argv, sig
     assert record(tmp_path / "r")["status"] == "interrupted"
 
 
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["TERM", "HUP"])
+def test_1_a_signal_to_the_group_stops_a_sweep_on_forked_workers(tmp_path, signum):
+    process = command("sweep", "--ki", "0:1900:3", "--tf", "20", "--jobs", "2", "--no-plots",
+                      "--out", "r", cwd=tmp_path)
+    wait_for(lambda: len(group(process.pid)) == 3)
+    time.sleep(0.5)
+    os.killpg(process.pid, signum)
+    status, _, stderr = finished(process)
+    assert (status, stderr) == (EXIT_FOR[signum], f"python -m twolink_ctl.sweep: {WORDS[signum]}\n")
+    assert group(process.pid) == []
+    no_debris(tmp_path / "r")
+    assert record(tmp_path / "r")["status"] == "interrupted"
+
+
 # -- 2: a law that ends its worker -------------------------------------------------------
 
 @pytest.mark.parametrize("ending", ["sys.exit(3)", "os._exit(0)", "os.kill(os.getpid(), 9)"])
@@ -204,6 +218,45 @@ def test_3_a_fork_that_fails_is_one_line_and_leaves_no_worker():
     assert message == ("cannot start 8 worker processes: Resource temporarily unavailable "
                        "(ask for fewer jobs)")
     assert children == "0"
+
+
+_FORK_FAILS_AFTER_ONE = """\
+import os, sys
+real, forks = os.fork, []
+
+def fork():
+    if forks:
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+    forks.append(1)
+    return real()
+
+os.fork = fork
+from twolink_ctl.cli.{module} import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("module,argv,workers", [
+    ("simulate", ["--law", "ct", "--law", "pd", *QUICK], 2),   # two laws: two workers
+    ("sweep", ["--ki", "0,100,200", *QUICK], 3),
+])
+def test_3_a_fork_that_fails_in_a_command_is_one_line_and_exit_1(tmp_path, module, argv,
+                                                                  workers):
+    if not forked.fork_is_safe():
+        pytest.skip("workers are forked only on Linux with no other thread")
+    _started.append(subprocess.Popen(
+        [sys.executable, "-c", _FORK_FAILS_AFTER_ONE.format(module=module), *argv,
+         "--jobs", "4", "--out", "r"], cwd=tmp_path, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True, start_new_session=True))
+    status, _, stderr = finished(_started[-1])
+    assert status == 1
+    assert stderr.splitlines()[-1].endswith(
+        f"error: cannot start {workers} worker processes: Resource temporarily unavailable "
+        "(ask for fewer jobs)"), stderr
+    assert "Traceback" not in stderr
+    assert group(_started[-1].pid) == []
+    no_debris(tmp_path / "r")
+    assert record(tmp_path / "r")["status"] == "failed"
 
 
 def test_3_a_process_limit_on_the_command_is_one_line(tmp_path):
