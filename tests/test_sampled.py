@@ -1,10 +1,14 @@
-"""Digital control: the sampled loop against a flat model written here.
+"""Digital control: the sampled loop against a flat model written here, and its limit.
 
 The flat model is the arm's equations written out (Lewis Example 3.2-2),
 each law's torque written out, the torque held from one instant to the
 next (``solve_ivp`` at rtol = atol = 1e-12 on each interval), the integral
 and a law's states stepped by forward Euler, and a computed torque applied
 one sample late with a delay.  None of twolink_ctl's code is in it.
+
+The largest stable sample period in closed form (Jury's test on a double
+integrator under a held PD) is checked against the discrete linearisation's
+poles and against simulation.
 """
 
 from math import cos, pi, sin
@@ -14,6 +18,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import twolink_ctl as tc
+from twolink_ctl.analysis.sampling import (SampledLinearizer, characteristic_polynomial,
+                                           effective_gains, t_max_closed_form, t_max_linearized,
+                                           t_max_simulated, zero_order_hold)
 from twolink_ctl.laws_textbook import ADAPTIVE
 from twolink_ctl.sampled import (check_compute_delay, check_sample_period, instants,
                                  simulate_sampled)
@@ -206,3 +213,58 @@ def test_bad_sample_periods_are_one_line_errors(bad):
 def test_bad_compute_delays_are_one_line_errors(bad):
     with pytest.raises(tc.ParameterError, match="compute_delay must be 0 or 1"):
         check_compute_delay(bad)
+
+
+# -- the largest stable sample period -----------------------------------------------
+
+@pytest.mark.parametrize("kp, kv", [(100.0, 20.0), (64.0, 30.0), (400.0, 8.0)])
+def test_closed_form_limit_is_the_discrete_linearisations(kp, kv):
+    lin = SampledLinearizer("ct", tc.Scenario(kp=kp, kv=kv))
+    for delay in (0, 1):
+        closed = t_max_closed_form(kp, kv, delay)
+        assert t_max_linearized(lin, compute_delay=delay) == pytest.approx(closed, rel=1e-7)
+        # Just inside, every pole inside the circle; just outside, one not.
+        assert lin.at(closed * 0.999, delay).stable and not lin.at(closed * 1.001, delay).stable
+    assert t_max_closed_form(kp, kv) == min(2 * kv / kp, 2 / kv)
+
+
+def test_discrete_poles_are_the_closed_forms_per_joint():
+    lin = SampledLinearizer("ct", tc.Scenario(kp=64.0, kv=12.0))
+    for delay in (0, 1):
+        for period in (0.02, 0.07):
+            joint = characteristic_polynomial(64.0, 12.0, period, delay)
+            # The two joints' polynomials (the delayed loop's held torques are
+            # the cubic's third state).
+            expected = np.polymul(joint, joint)
+            found = np.real(np.poly(lin.at(period, delay).poles))
+            np.testing.assert_allclose(found, expected, atol=1e-7)
+
+
+def test_robust_law_is_a_pd_of_larger_gains_in_its_boundary_layer():
+    scenario = tc.Scenario(law_params={"rho": 10.0, "phi": 0.5, "lam": 3.0})
+    kp, kv = effective_gains("robust", scenario)
+    assert (kp, kv) == (100.0 + 20.0 * 3.0, 20.0 + 20.0)
+    assert t_max_linearized("robust", scenario) == pytest.approx(t_max_closed_form(kp, kv),
+                                                                 rel=1e-7)
+
+
+@pytest.mark.parametrize("law, delay", [("ct", 0), ("pid", 1)])
+def test_simulated_limit_agrees_with_the_linearisation(law, delay):
+    scenario = tc.Scenario(kp=64.0, kv=12.0, ki=200.0)
+    linear = t_max_linearized(law, scenario, delay)
+    simulated = t_max_simulated(law, scenario, delay, guess=linear, rtol=1e-2, tf=200 * linear)
+    low, high = simulated.bracket
+    assert low <= linear * 1.002 and high >= linear * 0.998 and high - low <= 0.01 * high
+    if law == "ct":
+        assert linear == pytest.approx(t_max_closed_form(64.0, 12.0, delay), rel=1e-7)
+
+
+def test_zero_order_hold_is_control_sample_systems():
+    import control as ct
+
+    a, b = SampledLinearizer("pid").arm
+    for period in (1e-3, 0.1, 5.0):
+        phi, gamma = zero_order_hold(a, b, period)
+        held = ct.sample_system(ct.ss(a, b, np.eye(4), 0), period, method="zoh")
+        np.testing.assert_allclose(phi, held.A, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(gamma, held.B, rtol=1e-12, atol=1e-12)
