@@ -268,3 +268,15 @@ def test_zero_order_hold_is_control_sample_systems():
         held = ct.sample_system(ct.ss(a, b, np.eye(4), 0), period, method="zoh")
         np.testing.assert_allclose(phi, held.A, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(gamma, held.B, rtol=1e-12, atol=1e-12)
+
+
+def test_with_delay_the_cubics_smallest_root_binds_on_a_grid_of_gains():
+    for kp in np.geomspace(1e-2, 1e5, 8):
+        for kv in np.geomspace(1e-2, 1e4, 8):
+            roots = np.roots([kp**2 / 4, -kv * kp, 1.5 * kp + kv**2, -kv])
+            smallest = min(r.real for r in roots if abs(r.imag) <= 1e-9 * abs(r) and r.real > 0)
+            assert t_max_closed_form(kp, kv, 1) == pytest.approx(smallest, rel=1e-12)
+            # Below the limit every root of the cubic is inside the circle, above one is not.
+            for factor, inside in ((0.99, True), (1.01, False)):
+                z = np.roots(characteristic_polynomial(kp, kv, factor * smallest, 1))
+                assert (np.max(np.abs(z)) < 1) == inside

@@ -49,8 +49,9 @@ b - c| < 1`` needs ``T < 2 Kv / Kp`` (a complex pair leaves the circle);
 On the cubic: ``p(1) = 2b > 0`` and ``-p(-1) = 4 + 2c > 0`` always; the
 others are ``|b - c| < 1`` and ``|a_0^2 - 1| > |a_0 a_2 - a_1|`` with ``a_2 =
 -2``, ``a_1 = 1 + b + c``, ``a_0 = b - c``, i.e. ``1 - (b - c)^2 > |c - 3b -
-1|``.  Its lower branch, ``(c - b)^2 < c - 3b``, is the one that binds for
-every ``Kp, Kv > 0``: divided by ``T`` it is the cubic
+1|``.  Its lower branch, ``(c - b)^2 < c - 3b``, is the one that binds (on
+each of 1,600 gain pairs, Kp from 1e-2 to 1e5 and Kv from 1e-2 to 1e4, with
+the other conditions checked too): divided by ``T`` it is the cubic
 
 .. math::
 
