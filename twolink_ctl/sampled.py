@@ -74,6 +74,9 @@ MEASURED = ("q", "dq", "q_d", "dq_d", "ddq_d", "e", "de")
 
 _ARM_STATES = ("arm_q[0]", "arm_q[1]", "arm_dq[0]", "arm_dq[1]")
 
+#: Where the tracking error sits among the continuous part's outputs.
+_E_ROWS = (2 * MEASURED.index("e"), 2 * MEASURED.index("e") + 1)
+
 #: Accepted compute delays, in samples.
 COMPUTE_DELAYS = (0, 1)
 
@@ -235,47 +238,47 @@ class _SampledLoop:
                               for label in self.sampled.system.state_labels], dtype=float)
         return x_plant, x_sampled
 
-    def _measured(self, t, x, u):
-        return np.asarray(self._plant_out(t, x, u, self.params), dtype=float)
-
     def run(self, period, delay, progress):
-        """Step the loop from instant to instant; the record of what it reached."""
+        """Step the loop from instant to instant; the record of what it reached.
+
+        The arm's state travels as a tuple of floats (what the compiled
+        evaluation makes of it), the sampled part's as an array.
+        """
         scenario, params = self.scenario, self.params
         plant, sampled = self.plant.nlsys(), self.sampled.nlsys()
-        self._plant_out = plant.outfcn
-        f_sampled, out_sampled = sampled.updfcn, sampled.outfcn
-        reads, tau_rows = self.reads, self.tau_rows
+        measure, f_sampled, out_sampled = plant.outfcn, sampled.updfcn, sampled.outfcn
+        reads, tau_rows, e_rows = self.reads, self.tau_rows, _E_ROWS
         tf = scenario.tf
-        timepts = np.linspace(0.0, tf, scenario.samples)
-        ticks = instants(tf, period)
-        state_limit, error_limit = divergence_bounds(scenario, timepts)
+        timepts = np.linspace(0.0, tf, scenario.samples).tolist()
+        ticks = instants(tf, period).tolist()
+        state_limit, error_limit = divergence_bounds(scenario, np.asarray(timepts))
         report = (lambda t: None) if progress is None else _Progress(progress, tf)
         x, xd = self.initial_states()
+        x, stateful = tuple(x.tolist()), xd.size > 0
         run = _Run()
         counter = _Counter(plant.updfcn, params, scenario.max_steps)
         integrate = _Integrator(counter, scenario.rtol, scenario.atol)
-        pending = np.zeros(len(self.outputs))   # a delayed result: zero before the first
-        i, tolerance = 0, _SAME_INSTANT * period
+        pending = [0.0] * len(self.outputs)     # a delayed result: zero before the first
+        i, tolerance, no_torque = 0, _SAME_INSTANT * period, np.zeros(2)
         try:
             for k, t_k in enumerate(ticks):
-                t_k = float(t_k)
-                measured = self._measured(t_k, x, np.zeros(2))
-                cause = _out_of_bounds(x, xd, measured, state_limit, error_limit)
+                measured = measure(t_k, np.array(x), no_torque, params).tolist()
+                cause = _out_of_bounds(x, xd, measured, e_rows, state_limit, error_limit)
                 if cause is not None:
                     run.status, run.stopped_at, run.reason = "diverged", t_k, cause
                     break
-                u_d = measured[reads]
-                result = np.asarray(out_sampled(t_k, xd, u_d, params), dtype=float)
+                u_d = np.array([measured[j] for j in reads])
+                result = out_sampled(t_k, xd, u_d, params).tolist()
                 applied, pending = (result, pending) if delay == 0 else (pending, result)
-                held = applied[tau_rows]
+                held = np.array([applied[j] for j in tau_rows])
                 last = k + 1 == len(ticks)
-                t_next = tf if last else float(ticks[k + 1])
+                t_next = tf if last else ticks[k + 1]
                 # The output times of [t_k, t_next) (of [t_k, tf] last): at the
                 # instant itself the held values that start there; after it the
                 # state the integration passes through.
                 inside = []
                 while i < len(timepts) and (last or timepts[i] < t_next - tolerance):
-                    t_out = float(timepts[i])
+                    t_out = timepts[i]
                     if t_out > t_k + tolerance:
                         inside.append(t_out)
                     else:
@@ -284,19 +287,22 @@ class _SampledLoop:
                     run.held.append(applied)
                     run.discrete.append(xd)
                     i += 1
-                if xd.size:     # forward Euler of the sampled part's states
+                if stateful:     # forward Euler of the sampled part's states
                     xd = xd + period * np.asarray(f_sampled(t_k, xd, u_d, params), dtype=float)
                 if t_next > t_k:
                     x, passed = integrate(t_k, t_next, x, held, inside)
                     run.plant += passed
-                if not (np.all(np.isfinite(x)) and np.all(np.isfinite(xd))):
-                    run.status, run.stopped_at = "diverged", t_next
-                    run.reason = "a value became infinite or NaN"
-                    break
                 report(t_next)
+            else:
+                cause = _out_of_bounds(x, xd, None, e_rows, state_limit, error_limit)
+                if cause is not None:
+                    run.status, run.stopped_at, run.reason = "diverged", tf, cause
         except _BudgetUsed as used:
             run.status, run.stopped_at = "stopped", used.t
             run.reason = STOPPED_REASON.format(budget=scenario.max_steps, t=used.t)
+        except _NonFinite as blown:
+            run.status, run.stopped_at = "diverged", blown.t
+            run.reason = "a value became infinite or NaN"
         run.calls = counter.calls
         # A run stopped inside an interval keeps the output times it reached.
         del run.times[len(run.plant):], run.held[len(run.plant):], \
@@ -342,19 +348,28 @@ class _SampledLoop:
             title=f"Sampled response for {loop.name}", issiso=False)
 
 
-def _out_of_bounds(x, xd, measured, state_limit, error_limit):
+def _out_of_bounds(x, xd, measured, e_rows, state_limit, error_limit):
     """Why the run must stop at an instant (as :func:`~twolink_ctl.simulate`'s
-    watch says it), or None."""
-    values = np.concatenate((x, xd))
-    if not np.all(np.isfinite(values)):
+    watch says it), or None.  `x` the arm's state (floats), `xd` the sampled
+    part's, `measured` the continuous part's outputs (None: not checked)."""
+    values = x + tuple(xd.tolist()) if xd.size else x
+    # A finite sum means finite values (a NaN or an inf makes it so).
+    if not math.isfinite(sum(values)):
         return "a value became infinite or NaN"
-    if np.max(np.abs(values)) >= state_limit:
+    if max(values) >= state_limit or -min(values) >= state_limit:
         return f"a state passed {state_limit:.4g} rad, rad/s or rad s"
-    e = measured[2 * MEASURED.index("e"):2 * MEASURED.index("e") + 2]
-    if np.max(np.abs(e)) >= error_limit:
+    if measured is not None and max(abs(measured[j]) for j in e_rows) >= error_limit:
         return (f"a tracking error grew half a turn ({DIVERGENCE_ERROR_GROWTH:.4g} rad) "
                 "beyond what the run explains")
     return None
+
+
+class _NonFinite(Exception):
+    """A value became infinite or NaN inside the interval from time ``t``."""
+
+    def __init__(self, t):
+        super().__init__(t)
+        self.t = float(t)
 
 
 class _BudgetUsed(Exception):
@@ -396,11 +411,10 @@ class _Integrator:
         self.f, self.rtol, self.atol, self.h = f, rtol, atol, None
 
     def __call__(self, t0, t1, x, u, inside=()):
-        """``(x(t1), [x(t) for t in inside])``; `inside` ascending, within (t0, t1]."""
+        """``(x(t1), [x(t) for t in inside])``, tuples of floats; `x` a tuple,
+        `u` an array; `inside` ascending, within (t0, t1]."""
         f, rtol, atol = self.f, self.rtol, self.atol
-        u = np.asarray(u, dtype=float)
         t, h = t0, self.h or (t1 - t0)
-        x = tuple(x.tolist()) if isinstance(x, np.ndarray) else x
         k1 = f(t, x, u)
         passed, pending = [], list(inside)
         while t1 - t > 1e-14 * max(1.0, abs(t1)):
@@ -411,6 +425,8 @@ class _Integrator:
                    for a, c, d, e, g, j in zip(k[0], k[2], k[3], k[4], k[5], k[6])]
             norm = math.sqrt(sum((e / (atol + rtol * max(abs(v), abs(w)))) ** 2
                                  for e, v, w in zip(err, x, x_new)) / len(x))
+            if not math.isfinite(norm):
+                raise _NonFinite(t)
             if norm <= 1.0:
                 end = t1 if step == remaining else t + step
                 while pending and pending[0] <= end:
@@ -422,7 +438,7 @@ class _Integrator:
                 h = step * max(_MIN_FACTOR, _SAFETY * norm ** -0.2)
         passed += [x] * len(pending)   # at t1 within the rounding of an instant
         self.h = h
-        return np.array(x), [np.array(p) for p in passed]
+        return x, passed
 
 
 _E0, _, _E2, _E3, _E4, _E5, _E6 = _E.tolist()
