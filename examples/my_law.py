@@ -23,10 +23,14 @@ or from Python:
 Run as a script, the file is lesson 5: it registers the law, simulates it
 against the built-in ``pd`` (the same PD terms, gravity only), checks the
 block diagram against a plain integration of the same equations, and draws
-the errors.
+the errors.  Then two laws with a memory, from ``examples/laws/``: a PID
+whose integral is a state of the law itself, against the built-in ``pid``,
+and computed torque on a filtered rate, for three filter time constants.
 
 Run:  python examples/my_law.py [--out DIR] [--tf SECONDS] [--show]
 """
+
+from pathlib import Path
 
 import numpy as np
 
@@ -127,6 +131,26 @@ def main():
     ax.grid(True, which="both", alpha=0.35)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     _common.save(fig, args, "my_law")
+
+    # 6. A law with a memory: states and a parameter of its own.
+    laws = Path(__file__).resolve().parent / "laws"
+    own_integral = tc.get_law(f"{laws / 'pid_own_integral.py'}:pid_own_integral")
+    filtered = tc.get_law(f"{laws / 'pd_filtered.py'}:pd_filtered")
+    builtin_pid = tc.simulate("pid", scenario)
+    own = tc.simulate(own_integral, scenario)
+    print("a law with a memory: PID whose integral is the law's own state")
+    print(f"   states {own_integral.state_labels}; against the built-in pid "
+          f"max |q - q_pid| = {record(args, 'own_integral_check', np.abs(own.q - builtin_pid.q).max(), '.1e')} rad")
+    ct = tc.simulate("ct", scenario)
+    print("computed torque on a filtered rate (no dq read), for three filter times T_f:")
+    for T_f in (0.02, 0.005, 0.001):
+        run = tc.simulate(filtered, scenario, T_f=T_f)
+        error = run.metrics()["max_error_last_half"]
+        record(args, f"filtered_error_{T_f * 1000:g}ms", error, ".1e")
+        print(f"   T_f = {T_f:<6g} s: max |e| over the last half {error:.1e} rad")
+    print(f"   (ct, which reads dq: {record(args, 'ct_error', ct.metrics()['max_error_last_half'], '.1e')} rad)")
+    from twolink_ctl.plotting.states import law_states_figure
+    _common.save(law_states_figure(tc.simulate(filtered, scenario)), args, "filtered_states")
     _common.finish(args)
 
 

@@ -246,7 +246,14 @@ def test_my_law_runs_from_its_file_and_matches_its_equations(runs):
         printed = numbers(rf"over the last half, {name} *\n +NUMBERS rad", text)
         independent = np.abs(flat_loop(torque, t)[:, t >= 3.0]).max(axis=1)
         np.testing.assert_allclose(printed, independent, rtol=2e-3)
-    assert_figures(out, ["my_law", "pd-feedforward_errors"])
+    assert_figures(out, ["my_law", "pd-feedforward_errors", "filtered_states"])
+    # A law with a memory: its own integral is pid's, and a filtered rate
+    # costs more error the slower the filter.
+    own, = numbers(r"against the built-in pid max \|q - q_pid\| = NUMBERS rad", text)
+    assert own < 1e-9
+    slow, middle, fast = (numbers(rf"T_f = {T_f} +s: max \|e\| over the last half NUMBERS rad",
+                                  text)[0] for T_f in ("0.02", "0.005", "0.001"))
+    assert slow > middle > fast > 1e-6
 
 
 def test_my_law_file_runs_through_the_simulate_command(tmp_path):

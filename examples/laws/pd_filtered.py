@@ -18,8 +18,7 @@ T_f=0.001:0.02:5``).
 Run it:  python -m twolink_ctl.simulate --law examples/laws/pd_filtered.py:pd_filtered
 """
 
-import numpy as np
-
+# --8<-- [start:law]
 import twolink_ctl as tc
 
 
@@ -52,3 +51,4 @@ pd_filtered = tc.Law(
     params={"T_f": tc.Param(0.005, unit="s", low=1e-5, high=1.0, symbol="T_f",
                             help="time constant of the rate filter")},
     states={"z": 2}, initial=initial, derivative=derivative)
+# --8<-- [end:law]
