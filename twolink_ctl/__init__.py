@@ -24,13 +24,14 @@ from .diagram import blocks, closed_loop, scenario_params
 from .dynamics import (ArmParams, coriolis_matrix, coriolis_vector,
                        elbow_position, forward_dynamics, friction_torque, gravity_torque,
                        inverse_dynamics, kinetic_energy, mass_matrix,
-                       nonlinear_torque, potential_energy, tool_jacobian,
+                       nonlinear_torque, potential_energy, regressor, tool_jacobian,
                        tool_position, total_energy)
 from .errors import ParameterError, SimulationError
 from .graph import diagram_dot
 from .scenario import MATLAB_ODE23, Scenario
 from .simulation import SimulationResult, simulate
 from .sweeps import SweepResult, sweep
+from .batch import simulate_batch
 
 __version__ = "0.2.0"
 
@@ -42,7 +43,7 @@ __all__ = [
     "coriolis_vector", "diagram_dot", "elbow_position", "forward_dynamics",
     "friction_torque", "get_law", "gravity_torque", "integrator_system", "inverse_dynamics",
     "kinetic_energy", "load_law", "mass_matrix", "nonlinear_torque",
-    "potential_energy", "register_law", "register_trajectory", "scenario_params",
-    "simulate", "sweep", "SweepResult", "tool_jacobian", "tool_position", "total_energy",
+    "potential_energy", "register_law", "register_trajectory", "regressor",
+    "scenario_params", "simulate", "simulate_batch", "sweep", "SweepResult", "tool_jacobian", "tool_position", "total_energy",
     "trajectory_from_dict", "trajectory_system",
 ]
