@@ -39,7 +39,7 @@ from pathlib import Path
 
 from .. import files
 from ..errors import ParameterError, first_line
-from .stop import UsageError, signals_deferred
+from .stop import UsageError, check_stop, signals_deferred
 
 try:
     import fcntl
@@ -97,7 +97,12 @@ class FileWriter:
         self.written, self.problems = [], []
 
     def __call__(self, path, write):
-        """Call ``write(path)``; return True if it wrote `path`."""
+        """Call ``write(path)``; return True if it wrote `path`.
+
+        Each file is a step of the command: a stop signal that came is
+        acted on before it (:func:`~twolink_ctl.cli.stop.check_stop`).
+        """
+        check_stop()
         try:
             write(path)
         except (OSError, ValueError, ArithmeticError, RuntimeError) as err:
