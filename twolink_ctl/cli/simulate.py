@@ -30,6 +30,7 @@ from ..laws import get_law
 from . import common
 from .common import Column, Table, format_number
 from .drawing import draw_comparison, drawing_tasks
+from .stop import stops_at_once
 from .workers import default_jobs, results_in_stages
 
 __all__ = ["build_parser", "main", "COMPARISON_COLUMNS", "comparison_rows",
@@ -507,7 +508,8 @@ def run_command(args, parser, argv):
         else:
             import matplotlib.pyplot as plt
 
-            plt.show()
+            with stops_at_once():   # the windows' own loop has no steps of ours
+                plt.show()
     return common.exit_status(status)
 
 

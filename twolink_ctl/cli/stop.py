@@ -34,7 +34,7 @@ import threading
 import warnings
 
 from .._startup import restore_interrupts
-from ..errors import ParameterError, SimulationError
+from ..errors import ParameterError, SimulationError, first_line
 from ..forked import STOP_SIGNALS
 from .console import silence_stdout
 
@@ -195,16 +195,15 @@ def run(parser, body, argv=None):
     :class:`~twolink_ctl.SimulationError` ``prog: error: message``, exit 1;
     a stop signal ``prog: interrupted`` (or ``terminated (SIGTERM)``, ...)
     and ``128 + signal``.  A closed standard output (piped into ``head``)
-    is not an error.  No traceback reaches the user.
+    is not an error.  No traceback reaches the user: any other exception (a
+    bug) is ``prog: error: unexpected TYPE: message``, exit 1.
     """
     restore_interrupts()   # from here on, SIGINT is handled below
     with _stop_signals() as stops:
         try:
             try:
                 args = parser.parse_args(argv)
-                status = body(args)
-                stops.check()   # a signal that came during the last step
-                return status
+                return body(args)
             finally:
                 # The body has ended: a signal now would only cut the
                 # message about its ending in half.
@@ -228,6 +227,9 @@ def run(parser, body, argv=None):
         except BrokenPipeError:
             silence_stdout()
             return EXIT_OK
+        except Exception as err:  # noqa: BLE001 - a bug still ends in one line
+            say_error(parser.prog, f"unexpected {type(err).__name__}: {first_line(err)}")
+            return EXIT_FAILED
 
 
 
