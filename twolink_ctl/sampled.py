@@ -127,8 +127,7 @@ def instants(tf, sample_period):
     return np.arange(count) * sample_period
 
 
-def simulate_sampled(law, scenario=None, sample_period=0.001, compute_delay=0,
-                     progress=None):
+def simulate_sampled(law, scenario, sample_period, compute_delay=0, progress=None):
     """Simulate `law` run as a digital controller with period `sample_period`.
 
     Parameters
@@ -136,8 +135,8 @@ def simulate_sampled(law, scenario=None, sample_period=0.001, compute_delay=0,
     law : str, int or Law
         A registered name, a number 1-4, ``"FILE.py:NAME"`` or a
         :class:`~twolink_ctl.Law`.
-    scenario : Scenario, optional
-        Lewis Example 3.4-1 by default.  Its ``rtol``, ``atol`` hold the
+    scenario : Scenario or None
+        None for Lewis Example 3.4-1.  Its ``rtol``, ``atol`` hold the
         integration between instants; its ``method`` is not used (the
         integration restarts at every instant, which only a one-step method
         does at no cost).
