@@ -21,7 +21,7 @@ import warnings
 from pathlib import Path
 
 from .. import analysis, report
-from ..errors import SimulationError, first_line
+from ..errors import SimulationError
 from ..files import atomic_writer
 from ..laws import get_law
 from . import common
@@ -135,33 +135,20 @@ def _write_text(path, text):
 def write_figures(law, result, out, fmt, names=None):
     """Write analysis figures `names` (default: all) of `result`; returns their FileWriter.
 
-    A failure is one line (and exit status 1); the figures written before
-    it are counted.  In a worker, `result` comes without its law, and
-    `law` says how to find it (:func:`~twolink_ctl.cli.common.law_spec`).
+    One by one: a figure that cannot be written is one line (and exit
+    status 1), and the others are still tried.  In a worker, `result` comes
+    without its law, and `law` says how to find it
+    (:func:`~twolink_ctl.cli.common.law_spec`).
     """
     from .. import plotting
 
     result = common.with_law(law, result)
     writer = common.FileWriter()
-    names = plotting.analysis_figure_names(result) if names is None else list(names)
-    started = time.time_ns()
-    try:
-        writer.written += plotting.save_analysis_figures(result, out, fmt=fmt, names=names)
-    except (OSError, ValueError, ArithmeticError, RuntimeError) as err:
-        # The figures written before the failure are this run's: the folder
-        # is locked, so no other run wrote them.
-        paths = [Path(out) / f"{result.law.name}_{name}.{fmt}" for name in names]
-        writer.written += [path for path in paths if _written_since(path, started)]
-        writer.problems.append(f"cannot write the figures of law {result.law.name} "
-                               f"into {out}: {first_line(err)}")
+    for name in plotting.analysis_figure_names(result) if names is None else names:
+        writer(Path(out) / f"{result.law.name}_{name}.{fmt}",
+               lambda path, name=name: plotting.save_analysis_figures(
+                   result, path.parent, fmt=fmt, names=[name]))
     return writer
-
-
-def _written_since(path, started):
-    try:
-        return path.is_file() and path.stat().st_mtime_ns >= started
-    except OSError:
-        return False
 
 
 def _check_before_writing(args):
