@@ -54,7 +54,7 @@ print(f"   {'law':<5} {'delay':>5}  {'closed form':>11}  {'linearised':>11}  {'s
 for law in ("ct", "pid"):
     for delay in (0, 1):
         linear = sampling.t_max_linearized(law, scenario, delay)
-        simulated = sampling.t_max_simulated(law, scenario, delay, guess=linear)
+        simulated = sampling.t_max_simulated(law, scenario, delay, guess=linear, rtol=5e-3)
         limits[law, delay] = linear
         form = closed[delay] if law == "ct" else None
         record(args, f"{law.replace('-', '_')}_{delay}_linearized", linear, ".5g")
@@ -64,7 +64,7 @@ for law in ("ct", "pid"):
 
 # 3. What the hold costs on Lewis's reference: the largest gap between the
 #    sampled run's error and the continuous run's, against T.
-periods = np.array([0.002, 0.005, 0.01, 0.02, 0.04, 0.07])
+periods = np.array([0.005, 0.01, 0.02, 0.04, 0.07])
 gaps = {}
 for law in ("ct", "pid"):
     reference = tc.simulate(law, scenario)
@@ -72,7 +72,7 @@ for law in ("ct", "pid"):
                           for T in periods])
     slope = np.polyfit(np.log(periods[:3]), np.log(gaps[law][:3]), 1)[0]
     record(args, f"{law}_slope", slope, ".2f")
-    record(args, f"{law}_gap_10ms", gaps[law][2], ".2e")
+    record(args, f"{law}_gap_10ms", gaps[law][1], ".2e")
     print(f"3. law {law}: max |e_sampled - e_continuous| [rad]: " + ", ".join(
         f"{gap:.2e} (T = {T:g})" for T, gap in zip(periods, gaps[law])))
     print(f"   log-log slope over the three shortest periods: {slope:.2f} (1: gap ~ T)")
