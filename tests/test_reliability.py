@@ -460,6 +460,11 @@ def test_20_a_bad_n_jobs_is_a_parameter_error_with_the_range(n_jobs):
         tc.sweep("pid", {"ki": [0, 1]}, n_jobs=n_jobs)
 
 
+def test_20_analyze_must_be_true_or_false():
+    with pytest.raises(tc.ParameterError, match="analyze must be True or False, got 'yes'"):
+        tc.sweep("pid", {"ki": [0, 1]}, n_jobs=1, analyze="yes")
+
+
 def test_20_a_progress_that_is_no_function_is_refused_before_the_sweep_runs(monkeypatch):
     from twolink_ctl import sweeps
 

@@ -539,6 +539,9 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
         raise ParameterError(f"scenario must be a Scenario or None, got "
                              f"{type(scenario).__name__}", field="scenario", value=scenario)
     n_jobs = _checked_jobs(n_jobs)
+    if not isinstance(analyze, (bool, np.bool_)):
+        raise ParameterError(f"analyze must be True or False, got {analyze!r}",
+                             field="analyze", value=analyze)
     if progress is not None and not callable(progress):
         raise ParameterError("progress must be a function progress(done, total), got "
                              f"{type(progress).__name__}", field="progress", value=progress)
