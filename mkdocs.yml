@@ -92,6 +92,9 @@ nav:
       - 4. PID and stability: examples/pid_and_stability.md
       - 5. A law of your own, in a file: examples/my_law.md
       - 6. PD + gravity, no inertia model: examples/pd_without_inertia.md
+      - "Beyond: robust computed torque": examples/robust_control.md
+      - "Beyond: adaptive computed torque": examples/adaptive_control.md
+      - "Beyond: digital control": examples/digital_control.md
   - Linearised analysis: analysis.md
   - Robustness: robustness.md
   - Performance: performance.md
