@@ -199,7 +199,28 @@ class _Run:
 
 
 class _SampledLoop:
-    """A law's diagram cut into its continuous and its sampled part, compiled."""
+    """A law's diagram cut into its continuous and its sampled part, compiled.
+
+    Continuous part (``continuous``): the blocks of :data:`CONTINUOUS_BLOCKS`.
+
+    * states: ``arm_q[0..1]`` [rad], ``arm_dq[0..1]`` [rad/s];
+    * inputs: ``tau[0..1]``, the held torque [N m];
+    * outputs: :data:`MEASURED`, two channels each (``q, dq, q_d, dq_d,
+      ddq_d, e, de`` [rad, rad/s, rad/s^2]).
+
+    Sampled part (``sampled``): every other block of the law's diagram.
+
+    * states: ``integrator_eps[0..1]`` [rad s] with integral action, a
+      law's ``controller_NAME[i]`` and its blocks' states; stepped by
+      forward Euler of the part's ``dynamics``;
+    * inputs: the measured signals its blocks read, by name;
+    * outputs: every output of its blocks: ``tau[0..1]`` [N m] (and
+      ``tau_cmd``, ``eps``, ...).
+
+    Both take the scenario's :func:`~twolink_ctl.diagram.scenario_params`.
+    A block of a law's own that reads a signal outside :data:`MEASURED`
+    and not given by the sampled part is left unconnected.
+    """
 
     def __init__(self, law, scenario):
         self.law, self.scenario = law, scenario
