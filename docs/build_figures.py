@@ -258,6 +258,7 @@ def analysis_numbers(scenario, results):
         f"{np.abs(np.concatenate(ct_poles.poles) + scenario.kv / 2).max():.0e}"
     numbers["analysis.ki_limit"] = report.format_number(pid.ki_limit_linearized, 10)
     numbers["analysis.ki_limit_method"] = KI_LIMIT_METHOD
+    numbers["analysis.cancellation_tolerance"] = f"{analysis.margins.CANCELLATION_TOLERANCE:.0e}"
     # Above the horizontal, gravity's stiffness dG/dq is negative: the arm
     # alone, M s^2 + dG/dq, has real poles in the right half-plane.
     tilted_q = np.array([0.3, 0.0])
