@@ -221,3 +221,13 @@ def test_analysis_figures_are_written_without_pyplot(analysed, tmp_path):
     assert [p.name for p in paths] == [f"ct_{name}.png" for name in figures.FIGURE_NAMES[:4]]
     assert plt.get_fignums() == before
     assert figures.save_figures is figures.save_analysis_figures
+
+
+def test_the_gain_panel_names_static_lower_margins():
+    """A phase crossover at 0 rad/s (gravity pulling the arm away, only the
+    controller's static gain holding it) is said in the legend, not left as a
+    bare -54 dB."""
+    law = tc.laws.load_law("examples/my_law.py:pd_feedforward")
+    fig = figures.margins_figure(analysis.analyze(law, times=TIMES))
+    legend = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+    assert any("static (at 0 rad/s)" in text for text in legend), legend

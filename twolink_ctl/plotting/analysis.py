@@ -362,6 +362,12 @@ def margins_figure(analysis):
         if (~finite).any():
             gm_ax.plot([], [], " ", label=f"joint {j + 1}: infinite at "
                                           f"{int((~finite).sum())} of {len(t)} times")
+        static = (along.values(j, "phase_crossover_rad_s") == 0) & finite & (db < 0)
+        if static.any():
+            # L(0) real and negative: gravity pulls the arm away from the
+            # point and only the controller's static gain holds it.
+            gm_ax.plot([], [], " ", label=f"joint {j + 1}: static (at 0 rad/s) at "
+                                          f"{int(static.sum())} of {len(t)} times")
     if finite_anywhere:
         values = np.concatenate([_gain_margins_db(along, j)[0] for j in range(2)])
         low, high = np.nanmin(values), np.nanmax(values)
