@@ -280,3 +280,22 @@ def test_with_delay_the_cubics_smallest_root_binds_on_a_grid_of_gains():
             for factor, inside in ((0.99, True), (1.01, False)):
                 z = np.roots(characteristic_polynomial(kp, kv, factor * smallest, 1))
                 assert (np.max(np.abs(z)) < 1) == inside
+
+
+def test_linearised_along_the_reference_and_with_the_adaptive_laws_estimates():
+    from twolink_ctl.analysis.linearize import rest_point
+    from twolink_ctl.analysis.points import trajectory_point
+
+    scenario = tc.Scenario()
+    along = SampledLinearizer("ct", scenario, point=trajectory_point(scenario, 0.3))
+    # Frozen on Lewis's slow reference the loop is nearly the rest loop.
+    assert t_max_linearized(along) == pytest.approx(0.1, rel=2e-3)
+    # At rest with link 2 upright gravity shows only m1 + m2: one direction
+    # of the estimates has no dynamics, a pole at 1 that is no instability.
+    upright = rest_point((0.0, np.pi / 2))
+    adaptive = SampledLinearizer(ADAPTIVE, scenario, point=upright)
+    assert adaptive.state_labels[-2:] == ["controller_theta_hat[0]", "controller_theta_hat[1]"]
+    assert np.min(np.abs(adaptive.at(1e-3).poles - 1.0)) < 1e-12
+    assert adaptive.at(1e-3).stable
+    # Horizontal, gravity shows both masses: every pole inside the circle.
+    assert SampledLinearizer(ADAPTIVE, scenario).at(1e-3).magnitudes[0] < 1.0 - 1e-4

@@ -90,9 +90,10 @@ __all__ = ["CLOSED_FORM_LAWS", "t_max_closed_form", "characteristic_polynomial",
 #: The laws whose error at rest is a double integrator under a held PD.
 CLOSED_FORM_LAWS = ("ct", "ct-gravity", "pd-gravity", "robust")
 
-#: A discrete pole counts as unstable beyond this magnitude: a state with no
-#: dynamics at the point (the adaptive law's estimates at rest, where
-#: ``s = 0``) has a pole at exactly 1, which is not a loss of stability.
+#: A discrete pole counts as unstable beyond this magnitude: a direction in
+#: which a state has no dynamics at the point has a pole at exactly 1, which
+#: is not a loss of stability (the adaptive law's estimates at rest with
+#: link 2 upright, where gravity's torque shows only ``m1 + m2``).
 STABLE_MAGNITUDE = 1.0 + 1e-9
 
 
