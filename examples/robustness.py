@@ -45,7 +45,9 @@ import contextlib
 import csv
 import dataclasses
 import math
+import os
 import sys
+import time
 
 import numpy as np
 
@@ -536,21 +538,35 @@ def dask_backend(address, jobs):
             cluster.close()
 
 
+def _workers(args):
+    """How many processes the batches' chunks ran on (Dask: its own count)."""
+    if args.jobs > 0:
+        return args.jobs
+    return max(1, (os.cpu_count() or 1) + 1 + args.jobs)
+
+
 def run(args):
     scenario = study_scenario(args.tf)
     payloads = QUICK_PAYLOADS if args.quick else PAYLOADS
     draws = args.draws or (QUICK_DRAWS if args.quick else DRAWS)
     record = _common.record
     points = monte_carlo_points(draws, args.random_seed)
+    started = time.perf_counter()
     with dask_backend(args.dask, args.jobs) as backend:
         curves, results = study(scenario, payloads, points, n_jobs=args.jobs,
                                 backend=backend, progress=ProgressLine())
+    elapsed = time.perf_counter() - started
+    runs = sum(len(curve["sweep"]) for curve in curves) + sum(map(len, results.values()))
 
     print(f"runs of {args.tf:g} s, {scenario.samples} samples, in batches: "
           f"{BATCH_METHODS[scenario.method]} at rtol = atol = "
           f"{record(args, 'tolerance', TOLERANCE, 'g')} per run; steady error = "
           f"max |e| over t >= {record(args, 'half', args.tf / 2, 'g')} s")
     record(args, "tf", args.tf, "g")
+    where = "the Dask cluster" if args.dask else \
+        f"{record(args, 'workers', _workers(args), 'd')} worker process(es)"
+    print(f"{record(args, 'runs', runs, ',d')} runs in "
+          f"{record(args, 'seconds', elapsed, '.0f')} s on {where}")
     print(f"\n1. payload at the tool, unknown to the controller, 0 to "
           f"{payloads[-1]:g} kg ({len(payloads)} points); torque limit tau_max = "
           f"({record(args, 'tau_max1', TAU_MAX[0], 'g')}, "

@@ -197,8 +197,8 @@ def markdown(results):
 
 def number(value, digits=3):
     """A number for a table cell: `digits` significant figures, a true minus sign."""
-    text = f"{value:.{digits}g}"
-    return text.replace("-", "\u2212") if not text.startswith("e") else text
+    text = f"{value:,.0f}" if abs(value) >= 10 ** digits else f"{value:.{digits}g}"
+    return text.replace("-", "\u2212")
 
 
 def span(figure, scale=1.0, digits=3):

@@ -526,12 +526,12 @@ def per_run_sweep(points, scenario, timed_points):
 
 
 def drake_side(loop_accuracy=None, loop_mode="samples", runs=100, quick=False,
-               only_loop=False):
+               only_loop=False, loop_integrator="RK5"):
     """Drake's figures from the Python that has pydrake; None where there is none."""
     if not Path(DRAKE_PYTHON).exists():
         return None
     arguments = [DRAKE_PYTHON, str(HERE / "drake_arm.py"), "--runs", str(runs),
-                 "--loop-mode", loop_mode]
+                 "--loop-mode", loop_mode, "--loop-integrator", loop_integrator]
     if loop_accuracy is not None:
         arguments += ["--loop-accuracy", repr(loop_accuracy)]
     if quick:
@@ -572,10 +572,14 @@ def same_law_table(quick, repeats):
     points = monte_carlo_points(100 if quick else 1000, seed=3)
     batches = []
     for tol in ((1e-8,) if quick else (1e-7, 1e-8, 1e-9)):
-        seconds, batch = timed(lambda: integrate_batch(law, points, scenario,
-                                                       method="DOP853", rtol=tol, atol=tol))
+        times = []
+        for _ in range(repeats):
+            seconds, batch = timed(lambda: integrate_batch(law, points, scenario,
+                                                           method="DOP853", rtol=tol, atol=tol))
+            times.append(seconds)
         batches.append({"members": len(points), "method": "DOP853", "tol": tol,
-                        "wall_s": seconds, "rhs_calls": int(batch.nfev.max()),
+                        "wall_s": statistics.median(times), "wall_spread": spread(times),
+                        "rhs_calls": int(batch.nfev.max()),
                         "per_member_law": bool(batch.per_member_law),
                         "max_error_rad": float(np.max(np.abs(batch.q - exact[None])))})
     return rows, batches
@@ -645,7 +649,8 @@ def ensemble(quick=False, sweep_points=100, drake_runs=100):
         if fair:
             best = min(fair, key=lambda row: row["wall_s"]["median"])
             runs = 5 if quick else drake_runs
-            loop = drake_side(best["accuracy"], best["mode"], runs, only_loop=True)
+            loop = drake_side(best["accuracy"], best["mode"], runs, only_loop=True,
+                              loop_integrator=best["integrator"])
             loop = (loop or {}).get("loop")
             if loop:
                 loop_s = loop["wall_s"] / loop["runs"] * batch["members"]
