@@ -154,7 +154,7 @@ class WorkerPool:
             try:
                 # The first task forks every worker, before the executor
                 # starts its thread.
-                started = self._executor.submit(int)
+                started = self.submit(int)
             except OSError as err:
                 failure = err
             else:
@@ -182,7 +182,7 @@ class WorkerPool:
         except concurrent.futures.process.BrokenProcessPool:
             raise SimulationError("a worker process ended unexpectedly (it was killed, or "
                                   "its work ended the process: os._exit?)") from None
-        return pickle.loads(value) if isinstance(value, bytes) else value
+        return pickle.loads(value)
 
     def close(self):
         """Let the workers finish what they have, then join them."""
