@@ -3,21 +3,23 @@
 A file is written under a temporary name beside its final one,
 ``.NAME.TOKEN.part``, and renamed into place only once it is complete
 (:func:`atomic_path`, :func:`atomic_writer`).  ``TOKEN`` names the run that
-writes it: a command sets one token for its whole run (:func:`run_token`,
-inherited by its worker processes), so that when the run is stopped it can
+writes it: a command sets one token for its whole run (:func:`set_run_token`,
+inherited by the worker processes it forks), so that when the run is stopped it can
 remove exactly its own temporary files (:func:`remove_temporaries`) and
 never those of another run writing into the same folder.  Outside a
 command, each file gets a token of its own.
 
 >>> import tempfile, pathlib
 >>> folder = pathlib.Path(tempfile.mkdtemp())
->>> with run_token("1234-cafe0001"):
-...     with atomic_writer(folder / "a.txt") as stream:
-...         _ = stream.write("complete")
-...         temporaries(folder, "1234-cafe0001")[0].name
+>>> before = set_run_token("1234-cafe0001")
+>>> with atomic_writer(folder / "a.txt") as stream:
+...     _ = stream.write("complete")
+...     temporaries(folder, "1234-cafe0001")[0].name
 '.a.txt.1234-cafe0001.part'
 >>> (folder / "a.txt").read_text(), temporaries(folder, "1234-cafe0001")
 ('complete', [])
+>>> set_run_token(before)
+'1234-cafe0001'
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import re
 import secrets
 from pathlib import Path
 
-__all__ = ["atomic_writer", "atomic_path", "new_run_token", "is_run_token", "run_token",
+__all__ = ["atomic_writer", "atomic_path", "new_run_token", "is_run_token",
            "set_run_token", "current_run_token", "temporaries", "remove_temporaries"]
 
 _token = None
@@ -64,20 +66,6 @@ def set_run_token(token):
         raise ValueError(f"a run token is letters, digits and '-', got {token!r}")
     previous, _token = _token, token
     return previous
-
-
-@contextlib.contextmanager
-def run_token(token):
-    """Name every temporary file written inside the block by `token`.
-
-    The token is a process-wide setting: worker processes forked inside
-    the block inherit it; others are given it with :func:`set_run_token`.
-    """
-    previous = set_run_token(token)
-    try:
-        yield token
-    finally:
-        set_run_token(previous)
 
 
 def _pattern(token):

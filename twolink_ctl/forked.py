@@ -67,14 +67,10 @@ def fork_is_safe():
 
 @contextlib.contextmanager
 def _forking():
-    """The stop signals held back, and this process's objects frozen out of
-    the garbage collector's reach, while workers are forked.
-
-    A signal then arrives in this process once the workers have set theirs
-    to be ignored; :func:`gc.freeze`, as Python's documentation advises
-    before a fork without exec, keeps a worker's collections from writing
-    to (and so copying) every page it shares with this process (a sweep ran
-    12 % faster on 2 workers).
+    """While workers are forked: the stop signals held back (until the
+    workers ignore them), and :func:`gc.freeze`, as Python's documentation
+    advises before a fork without exec, so that a worker's collections do not
+    copy every page it shares with this process (a sweep ran 12 % faster).
     """
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     gc.freeze()

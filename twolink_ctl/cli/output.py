@@ -161,7 +161,7 @@ class OutputRun:
         self._created = []
         self._lock = None
         self._since = None
-        self._token_context = None
+        self._previous_token = False   # the token before this run's: False until set
 
     # -- the folder -------------------------------------------------------------
 
@@ -176,11 +176,10 @@ class OutputRun:
                 except BaseException:
                     self._remove_created_folders()
                     raise
-                self._token_context = files.run_token(self.token)
-                self._token_context.__enter__()
+                self._previous_token = files.set_run_token(self.token)
         except KeyboardInterrupt as stop:
             # A signal that came while the folder was being taken: give it back.
-            if self._token_context is not None:
+            if self._previous_token is not False:
                 self.__exit__(type(stop), stop, stop.__traceback__)
             raise
         return self
@@ -405,7 +404,7 @@ class OutputRun:
                     self._adopt_unreported_files()
                     self._write_record(ending=error)
             finally:
-                self._token_context.__exit__(None, None, None)
+                files.set_run_token(self._previous_token)
                 files.remove_temporaries(self.path, self.token)
                 self._release_lock()
                 if usage:

@@ -18,9 +18,9 @@ it and one of these exit statuses:
 130, 143 and 129 are 128 plus the signal's number, what a shell reports for
 a program that the signal killed.  Inside :func:`run`, each of the three
 signals raises :class:`Interrupted` in the main thread at the command's next
-step (:func:`check_stop`), so that the same clean-up runs for all of them: worker processes are stopped and joined,
-the run's temporary files removed, its record written (see
-:mod:`twolink_ctl.cli.output`).  A signal that the parent process set to be
+step (:func:`check_stop`), so that the same clean-up runs for all of them:
+worker processes are stopped and joined, the run's temporary files removed,
+its record written (see :mod:`twolink_ctl.cli.output`).  A signal that the parent process set to be
 ignored (``nohup``, a background job of a non-interactive shell) stays
 ignored.
 """
@@ -78,14 +78,10 @@ class Interrupted(KeyboardInterrupt):
 
 
 class _Stops:
-    """The stop signals' handler: it notes the first signal; raising is left
-    to :func:`check_stop`, at a step where an exception cannot be lost.
-
-    (A handler that raises while Python runs a finalizer or a weakref
-    callback, which matplotlib's caches run all the time, has its exception
-    printed and swallowed.)  Where this process only waits for others (a
-    sweep's workers, a Dask cluster), :func:`stops_at_once` lets the handler
-    raise at once.
+    """The stop signals' handler: it notes the first signal, and
+    :func:`check_stop` raises it at a step of the command, since an exception
+    raised in a finalizer (matplotlib's caches run them all the time) is
+    printed and lost; :func:`stops_at_once` lets it raise in the handler.
     """
 
     def __init__(self):
@@ -113,9 +109,8 @@ _stops = _Stops()
 def _stop_signals():
     """Within the block, the stop signals are noted by a :class:`_Stops`.
 
-    A signal whose disposition is SIG_IGN is left ignored.  The previous
-    handlers are put back at the end.  Outside the main thread, where
-    Python cannot install handlers, this does nothing.
+    One set to SIG_IGN stays ignored; the previous handlers are put back
+    after.  Outside the main thread (no handlers there) this does nothing.
     """
     global _stops
     if threading.current_thread() is not threading.main_thread():
@@ -230,7 +225,6 @@ def run(parser, body, argv=None):
         except Exception as err:  # noqa: BLE001 - a bug still ends in one line
             say_error(parser.prog, f"unexpected {type(err).__name__}: {first_line(err)}")
             return EXIT_FAILED
-
 
 
 def run_quietly(build_parser, run_command, argv=None):

@@ -326,10 +326,9 @@ def _check_dask_options(args):
 def _dask_client(address, timeout):
     """A client of the scheduler at `address`, with a worker, or a one-line usage error.
 
-    distributed's own timeout does not bound its handshake (a peer that
-    accepts and never answers holds it for ever), so the client is made in
-    a thread of its own, given `timeout` seconds in all; one that did not
-    answer by then is left to end with this process.
+    Made in a thread given `timeout` for each of the two steps: distributed's
+    own timeout does not bound its handshake (a peer that accepts and never
+    answers held it for ever); a thread still waiting ends with this process.
     """
     try:
         import distributed
