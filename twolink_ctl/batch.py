@@ -114,7 +114,7 @@ from .sweep_result import SweepResult
 from .trajectories import reference_entries
 from .validation import finite_number, suggest
 
-__all__ = ["simulate_batch", "integrate_batch", "sweep_batch", "run_batches", "BatchResponse",
+__all__ = ["simulate_batch", "integrate_batch", "sweep_batch", "run_batches", "can_batch", "BatchResponse",
            "BATCH_METHODS", "CHUNK", "MEMBER_NUMBERS", "member_tolerances"]
 
 #: Members per chunk by default: large enough that NumPy's per-call cost is
@@ -479,21 +479,29 @@ class _Plan:
         return cache[i]
 
     def check_law(self, t, X):
-        """Whether the law's functions take rows of members: tried once on the
-        batch's own signals, member by member against all at once; a law
-        that does not (a matrix product on 2-vectors) is called member by
-        member, correct at a member's cost."""
+        """Whether the law's functions take rows of members: tried before the
+        run, all members at once against member by member, at the batch's
+        start and at two states near it that differ member by member (a
+        law that mixes members, as a norm over the whole array does, can
+        agree at a state where they are equal).  A law that does not (a
+        matrix product on 2-vectors) is called member by member, correct
+        at a member's cost."""
         if self.entrywise:
             self.per_member_law = False
             return
+        rng = np.random.default_rng(0)
+        probes = [X] + [X + scale * rng.standard_normal(X.shape) for scale in (1e-3, 0.3)]
+        self.per_member_law = not all(self._agrees(t, probe) for probe in probes)
+
+    def _agrees(self, t, X):
         signals = {}
         for output, _ in self.steps[:self.controller_index]:
             output(t, X, signals)
         vectorised, one_by_one, arguments = self._evaluate_law
         found, state = arguments(X, signals)
         probe = min(self.n, 3)
-        expected = one_by_one_subset(one_by_one, found, state, probe, self)
         try:
+            expected = one_by_one_subset(one_by_one, found, state, probe, self)
             with warnings.catch_warnings(), np.errstate(all="ignore"):
                 warnings.simplefilter("ignore")
                 tau, derivative = vectorised(found, state)
@@ -504,12 +512,12 @@ class _Plan:
                 ok = derivative.shape[1] == self.n and np.allclose(
                     derivative[:, :probe], expected[1], rtol=1e-12, atol=1e-12)
         except Exception:   # noqa: BLE001 -- any failure: member by member
-            ok = False
+            return False
         # A batch of one or two may not show a matrix product on 2-vectors:
         # try three members made of the first.
         if ok and self.n < 3:
             ok = _three_agree(vectorised, found, state, expected, probe)
-        self.per_member_law = not ok
+        return bool(ok)
 
     def evaluate(self, t, X, dX):
         """The signals at `t` (outputs in execution order), and, given `dX`,
@@ -1340,6 +1348,53 @@ def run_batches(batches, *, chunk=CHUNK, n_jobs=1, backend=None, progress=None):
         at += count
         found.append(SweepResult(law, scenario, parameters, rows, None, elapsed, used))
     return found
+
+
+def can_batch(law, parameters, scenario=None):
+    """Whether a sweep of `law` over `parameters` gains from a batch.
+
+    True when every swept name is a number a member may set
+    (:data:`MEMBER_NUMBERS`, the law's own parameters) and the law's
+    functions take rows of members (tried on two members of `scenario`);
+    False for a name that changes the diagram or the time grid, or a law
+    written on 2-vectors, whose points are better run one by one.
+
+    Examples
+    --------
+    >>> can_batch("pid", ("ki", "m2")), can_batch("pid", ("tf",))
+    (True, False)
+    """
+    law = get_law(law)
+    scenario = Scenario() if scenario is None else scenario
+    allowed = set(MEMBER_NUMBERS) | set(_law_params(law))
+    if not parameters or not set(parameters) <= allowed:
+        return False
+    def base(name):
+        if name in ("kp", "kv", "ki", "backcalc_gain", "max_steps"):
+            return float(getattr(scenario, name))
+        if name.startswith("model_"):
+            return float(getattr(scenario.controller_model, name[len("model_"):]))
+        if name in _ARM_SCALARS:
+            return float(getattr(scenario.arm, name))
+        return float(law.param_values(scenario.law_params)[name])
+
+    def near(name, k):
+        value = base(name)
+        if name == "max_steps":
+            return value
+        return value * (1.0 + 0.02 * k) if value else 0.02 * k
+
+    # Three members that differ in what is swept: a law that mixes them
+    # (a product over the whole array) shows it.
+    points = [{name: near(name, k) for name in parameters} for k in range(3)]
+    try:
+        members = _Members(law, scenario, points)
+        trajectories, group = _trajectories(members)
+        plan = _Plan(law, scenario, members, trajectories, group)
+        plan.check_law(0.0, _initial_state(plan, members, scenario))
+    except (ParameterError, SimulationError):
+        return False
+    return not plan.per_member_law
 
 
 def _check_chunk(chunk):
