@@ -159,7 +159,11 @@ def test_textbook_prose_only_where_the_law_scales_by_the_inertia(results):
         textbook = result.textbook_polynomial() is not None
         assert ("The law scales its damping and stiffness by the arm's inertia" in text) \
             == textbook, law
-        assert ("not multiples of the inertia" in text) == (not textbook), law
+        # A law that scales by the inertia with gains of its own (robust
+        # computed torque inside its layer) is said to do just that.
+        other = ("not multiples of the inertia" in text
+                 or "multiples of the inertia, but not with the scenario's gains" in text)
+        assert other == (not textbook), law
     assert results["pd"].textbook_polynomial() is None
     assert not results["pd"].rest_loop_is_textbook()
     assert results["ct"].rest_loop_is_textbook() and results["pid"].rest_loop_is_textbook()

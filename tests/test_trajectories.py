@@ -184,11 +184,19 @@ def test_the_sinusoid_on_floats_is_its_desired_to_the_last_bit(rng):
 
 
 def test_built_in_laws_give_floats_for_floats_and_arrays_for_arrays(rng):
-    model, gains = tc.ArmParams(m2=1.3), tc.Gains(ki=50.0)
+    model = tc.ArmParams(m2=1.3)
     for law in tc.LAWS.values():
+        # A law's own parameters at their defaults, its own states at random.
+        gains = tc.Gains(ki=50.0, params=tuple((name, param.default)
+                                               for name, param in law.params.items()))
         pairs = {name: tuple(rng.uniform(-1, 1, 2).tolist()) for name in law.reads}
-        on_floats = law.torque(pairs, model, gains)
-        on_arrays = law.torque({k: np.array(v) for k, v in pairs.items()}, model, gains)
+        state = {name: tuple(rng.uniform(0.5, 1.5, size).tolist())
+                 for name, size in law.states.items()}
+        extra = (state,) if state else ()
+        arrays = ({k: np.array(v) for k, v in state.items()},) if state else ()
+        on_floats = law.torque(pairs, model, gains, *extra)
+        on_arrays = law.torque({k: np.array(v) for k, v in pairs.items()}, model, gains,
+                               *arrays)
         assert isinstance(on_floats, tuple) and isinstance(on_arrays, np.ndarray)
         assert on_floats == tuple(on_arrays.tolist())
 

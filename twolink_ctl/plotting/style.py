@@ -87,7 +87,7 @@ PALETTE = (
 
 #: The built-in laws' styles, fixed so every figure shows a law the same way.
 LAW_STYLES = {name: PALETTE[k] for k, name in
-              enumerate(("ct", "ct-gravity", "pd-gravity", "pid", "pd"))}
+              enumerate(("ct", "ct-gravity", "pd-gravity", "pid", "pd", "robust", "adaptive"))}
 
 #: zlib level of PNG files: 1 encodes them in about two thirds of the time
 #: of matplotlib's 6, for files about 5 % larger.
