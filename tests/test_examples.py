@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import forked_scripts
+import textbook_lessons
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -29,6 +30,7 @@ OPTIONS = {
     "my_law": ["--tf", "6"],
     "pd_without_inertia": ["--tf", "8"],
 }
+OPTIONS |= textbook_lessons.OPTIONS
 
 SEVEN_FIGURES = ("angles", "velocities", "phase", "tool_desired", "tool_path",
                  "torques", "errors")
@@ -254,6 +256,13 @@ def test_my_law_runs_from_its_file_and_matches_its_equations(runs):
     slow, middle, fast = (numbers(rf"T_f = {T_f} +s: max \|e\| over the last half NUMBERS rad",
                                   text)[0] for T_f in ("0.02", "0.005", "0.001"))
     assert slow > middle > fast > 1e-6
+
+
+def test_textbook_lessons(runs):
+    for name, check in textbook_lessons.CHECKS.items():
+        text, out = runs[name]
+        check(text)
+        assert_figures(out, textbook_lessons.FIGURES[name])
 
 
 def test_my_law_file_runs_through_the_simulate_command(tmp_path):

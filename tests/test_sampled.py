@@ -211,7 +211,7 @@ def test_bad_sample_periods_are_one_line_errors(bad):
 
 @pytest.mark.parametrize("bad", [2, -1, 0.5, True, "1"])
 def test_bad_compute_delays_are_one_line_errors(bad):
-    with pytest.raises(tc.ParameterError, match="compute_delay must be 0 or 1"):
+    with pytest.raises(tc.ParameterError, match="compute_delay must be"):
         check_compute_delay(bad)
 
 

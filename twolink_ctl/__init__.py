@@ -32,6 +32,7 @@ from .scenario import MATLAB_ODE23, Scenario
 from .simulation import SimulationResult, simulate
 from .sweeps import SweepResult, sweep
 from .batch import simulate_batch
+from .sampled import simulate_sampled
 
 __version__ = "0.2.0"
 
@@ -44,6 +45,6 @@ __all__ = [
     "friction_torque", "get_law", "gravity_torque", "integrator_system", "inverse_dynamics",
     "kinetic_energy", "load_law", "mass_matrix", "nonlinear_torque",
     "potential_energy", "register_law", "register_trajectory", "regressor",
-    "scenario_params", "simulate", "simulate_batch", "sweep", "SweepResult", "tool_jacobian", "tool_position", "total_energy",
+    "scenario_params", "simulate", "simulate_batch", "simulate_sampled", "sweep", "SweepResult", "tool_jacobian", "tool_position", "total_energy",
     "trajectory_from_dict", "trajectory_system",
 ]

@@ -60,7 +60,8 @@ from .scenario import Scenario
 from .signals import indexed
 from .simulation import (DIVERGENCE_ERROR_GROWTH, STOPPED_REASON, _Progress, _result,
                          divergence_bounds, initial_state)
-from .validation import finite_number
+from .parameters import PARAMETERS
+from .scenario import COMPUTE_DELAYS
 
 __all__ = ["simulate_sampled", "CONTINUOUS_BLOCKS", "COMPUTE_DELAYS", "check_sample_period",
            "check_compute_delay", "instants"]
@@ -76,9 +77,6 @@ _ARM_STATES = ("arm_q[0]", "arm_q[1]", "arm_dq[0]", "arm_dq[1]")
 
 #: Where the tracking error sits among the continuous part's outputs.
 _E_ROWS = (2 * MEASURED.index("e"), 2 * MEASURED.index("e") + 1)
-
-#: Accepted compute delays, in samples.
-COMPUTE_DELAYS = (0, 1)
 
 #: Two times closer than this share of the period are one instant: the
 #: output times of ``linspace`` and the instants ``k T`` differ by roundings.
@@ -100,25 +98,13 @@ _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
 
 
 def check_sample_period(sample_period, tf=None):
-    """`sample_period` [s] as a float: finite, > 0 and not longer than the run `tf`."""
-    value = finite_number("sample_period", sample_period, "a number of seconds > 0")
-    if not value > 0:
-        raise ParameterError(f"sample_period must be positive, got {value!r} s",
-                             field="sample_period", value=sample_period,
-                             allowed="a number of seconds > 0")
-    if tf is not None and value > tf:
-        raise ParameterError(f"sample_period = {value!r} s is longer than the run "
-                             f"(tf = {tf!r} s)", field="sample_period", value=sample_period,
-                             allowed=f"a number of seconds from 0 to {tf!r}")
-    return value
+    """`sample_period` [s] as a float: in its declared range and not longer than `tf`."""
+    return PARAMETERS["sample_period"].check(sample_period, high=tf)
 
 
 def check_compute_delay(compute_delay):
     """`compute_delay` as an int, 0 or 1 [samples]."""
-    if isinstance(compute_delay, bool) or compute_delay not in COMPUTE_DELAYS:
-        raise ParameterError(f"compute_delay must be 0 or 1 (samples), got {compute_delay!r}",
-                             field="compute_delay", value=compute_delay, allowed="0 or 1")
-    return int(compute_delay)
+    return PARAMETERS["compute_delay"].check(compute_delay)
 
 
 def instants(tf, sample_period):

@@ -79,6 +79,8 @@ from .margins import (FIGURES, JointMargins, LoopMargins, MarginRange, disk_marg
 from .poles import (PoleAnalysis, RestDynamics, damping_ratios, frozen_time_analysis,
                     rest_analysis, rest_dynamics)
 from .result import LawAnalysis, analyze, with_simulation_checks
+from .sampling import (SampledLinearizer, linearize_sampled, sample_period_limits,
+                       t_max_closed_form, t_max_linearized, t_max_simulated)
 
 __all__ = [
     "DEFAULT_TIMES", "REST_CONFIGURATION", "FINITE_DIFFERENCE_STEP",
@@ -91,6 +93,8 @@ __all__ = [
     "ki_limit_routh_hurwitz", "routh_hurwitz_limit", "ki_limit_linearized", "KiSweep",
     "ki_sweep", "SimulationCheck", "simulation_check",
     "LawAnalysis", "analyze", "with_simulation_checks", "json_number",
+    "SampledLinearizer", "linearize_sampled", "sample_period_limits", "t_max_closed_form",
+    "t_max_linearized", "t_max_simulated",
     # Kept here while callers move to twolink_ctl.report:
     "markdown_report", "format_number", "format_poles",
 ]
