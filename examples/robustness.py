@@ -66,12 +66,15 @@ TF = 10.0
 SAMPLES_PER_SECOND = 50
 
 #: Each run's solver tolerances (DOP853, its error taken run by run in a
-#: batch): a hundred times looser than the default, and still far below
+#: batch): a thousand times looser than the default, and still far below
 #: every error studied here but exact computed torque's (which then shows
-#: this floor).  Not looser: with a torque limit the right-hand side has
-#: kinks, where at 1e-8 a step's error estimate can miss an error of 1e-5
-#: rad on a run that winds up (tests/test_robustness.py).
-TOLERANCE = 1e-9
+#: this floor).
+TOLERANCE = 1e-8
+
+#: ...and under a torque limit, whose kinks in the right-hand side can
+#: defeat a step's error estimate: at 1e-8 a run that winds up was 1e-5 rad
+#: off (tests/test_robustness.py), at 1e-9 within 1e-9 rad.
+LIMITED_TOLERANCE = 1e-9
 
 #: The payloads [kg], and the coarser grid of ``--quick`` (rounded: 0.3,
 #: not linspace's 0.30000000000000004, in the tables).
@@ -127,9 +130,10 @@ def variants(law, tau_max=TAU_MAX):
     The anti-windup modes only for a law with integral action (elsewhere
     there is nothing to wind up).
     """
-    found = [("no limit", {}), ("limit", {"tau_max": tau_max})]
+    limited = {"tau_max": tau_max, "rtol": LIMITED_TOLERANCE, "atol": LIMITED_TOLERANCE}
+    found = [("no limit", {}), ("limit", limited)]
     if tc.get_law(law).integral_action:
-        found += [(f"limit + {mode}", {"tau_max": tau_max, "anti_windup": mode})
+        found += [(f"limit + {mode}", {**limited, "anti_windup": mode})
                   for mode in ANTI_WINDUP]
     return found
 
@@ -560,7 +564,9 @@ def run(args):
 
     print(f"runs of {args.tf:g} s, {scenario.samples} samples, in batches: "
           f"{BATCH_METHODS[scenario.method]} at rtol = atol = "
-          f"{record(args, 'tolerance', TOLERANCE, 'g')} per run; steady error = "
+          f"{record(args, 'tolerance', TOLERANCE, 'g')} per run ("
+          f"{record(args, 'limited_tolerance', LIMITED_TOLERANCE, 'g')} under the torque "
+          f"limit); steady error = "
           f"max |e| over t >= {record(args, 'half', args.tf / 2, 'g')} s")
     record(args, "tf", args.tf, "g")
     where = "the Dask cluster" if args.dask else \

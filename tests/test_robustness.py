@@ -47,9 +47,9 @@ def lesson():
 
 
 def scenario(tf=TF):
-    """The study's scenario written out here: nominal model, rtol = atol = 1e-9, 50 samples/s."""
+    """The study's scenario written out here: nominal model, rtol = atol = 1e-8, 50 samples/s."""
     return tc.Scenario(model=tc.ArmParams(), tf=tf, samples=int(50 * tf) + 1,
-                       rtol=1e-9, atol=1e-9)
+                       rtol=1e-8, atol=1e-8)
 
 
 def accurate(tf=TF):
@@ -58,8 +58,9 @@ def accurate(tf=TF):
 
 
 #: A batch member's metrics against its own accurate run [rad]: each member
-#: is within 1e-8 rad of the exact solution (DOP853 at the study's 1e-9 per
-#: member, its error norm member by member), the accurate run far closer.
+#: is within 1e-8 rad of the exact solution (DOP853 at the study's 1e-8 per
+#: member, 1e-9 under the torque limit, its error norm member by member),
+#: the accurate run far closer.
 ROW_TOLERANCE = 1e-8
 
 
@@ -280,6 +281,22 @@ def test_limit_payload_is_where_the_reference_needs_more_than_the_limit():
     assert np.all(np.abs(flat_needed_torque(q, dq, -w**2 * q, found - 1e-3)) < limit)
     assert np.any(np.abs(flat_needed_torque(q, dq, -w**2 * q, found + 1e-3)) > limit)
     assert 1.0 < found < 1.2
+
+
+def test_a_run_that_winds_up_under_the_limit_needs_the_tighter_tolerance():
+    """Among the payloads, the one that winds up at 2 kg: 1e-5 rad off at 1e-8."""
+    from twolink_ctl.batch import integrate_batch
+
+    module = lesson()
+    limited = scenario().replace(tau_max=TAU_MAX)
+    exact = tc.simulate("pid", limited.replace(method="DOP853", rtol=1e-12, atol=1e-12),
+                        payload=2.0).q
+    points = [{"payload": p} for p in (0.0, 0.5, 1.0, 1.5, 2.0)]
+    loose = integrate_batch("pid", points, limited).q[-1]
+    tight = integrate_batch("pid", points, limited.replace(
+        rtol=module.LIMITED_TOLERANCE, atol=module.LIMITED_TOLERANCE)).q[-1]
+    assert np.max(np.abs(loose - exact)) > 1e-6
+    assert np.max(np.abs(tight - exact)) < ROW_TOLERANCE
 
 
 def test_the_progress_line_counts_the_runs():
