@@ -115,7 +115,7 @@ from .trajectories import reference_entries
 from .validation import finite_number, suggest
 
 __all__ = ["simulate_batch", "integrate_batch", "sweep_batch", "run_batches", "can_batch", "BatchResponse",
-           "BATCH_METHODS", "CHUNK", "MEMBER_NUMBERS", "member_tolerances"]
+           "BATCH_METHODS", "CHUNK", "MEMBER_NUMBERS", "MINIMUM_MEMBERS", "member_tolerances"]
 
 #: Members per chunk by default: large enough that NumPy's per-call cost is
 #: spread over many members, small enough that a chunk's arrays stay in cache
@@ -1350,10 +1350,17 @@ def run_batches(batches, *, chunk=CHUNK, n_jobs=1, backend=None, progress=None):
     return found
 
 
-def can_batch(law, parameters, scenario=None):
-    """Whether a sweep of `law` over `parameters` gains from a batch.
+#: Fewer members than this run faster one run each: a batch's call costs
+#: some ten times a single run's, which N members share (the benchmark's
+#: ensemble table: a batch of 10 took as long as 10 runs).
+MINIMUM_MEMBERS = 20
 
-    True when every swept name is a number a member may set
+
+def can_batch(law, parameters, scenario=None, count=None):
+    """Whether a sweep of `law` over `parameters` (`count` points) gains from a batch.
+
+    True when there are at least :data:`MINIMUM_MEMBERS` points (if `count`
+    is given), every swept name is a number a member may set
     (:data:`MEMBER_NUMBERS`, the law's own parameters) and the law's
     functions take rows of members (tried on two members of `scenario`);
     False for a name that changes the diagram or the time grid, or a law
@@ -1366,6 +1373,8 @@ def can_batch(law, parameters, scenario=None):
     """
     law = get_law(law)
     scenario = Scenario() if scenario is None else scenario
+    if count is not None and count < MINIMUM_MEMBERS:
+        return False
     allowed = set(MEMBER_NUMBERS) | set(_law_params(law))
     if not parameters or not set(parameters) <= allowed:
         return False
