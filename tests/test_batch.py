@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import twolink_ctl as tc
-from twolink_ctl.batch import integrate_batch, member_tolerances, simulate_batch, sweep_batch
+from twolink_ctl.batch import (can_batch, integrate_batch, member_tolerances, simulate_batch,
+                               sweep_batch)
 from twolink_ctl.sweeps import run_point
 
 from reference import reference_run
@@ -200,6 +201,18 @@ def test_chunks_give_the_rows_of_one_batch():
         assert a["max_error"] == pytest.approx(b["max_error"], rel=1e-7)
         assert a["rms_error"] == pytest.approx(b["rms_error"], rel=1e-6)
     assert seen == [(2, 5), (4, 5), (5, 5)]
+
+
+def test_which_sweeps_gain_from_a_batch():
+    def on_vectors(signals, model, gains):
+        return tc.mass_matrix(signals["q"], model) @ (gains.kp * signals["e"]) + \
+            tc.gravity_torque(signals["q"], model)
+
+    law = tc.Law("on-vectors-batch", on_vectors, reads=("q", "e"))
+    assert can_batch("pid", ("ki", "m2"), count=64)
+    assert not can_batch("pid", ("ki",), count=5)          # one run each is faster
+    assert not can_batch("pid", ("tf",), count=64)         # the time grid is shared
+    assert not can_batch(law, ("m2",), count=64)           # a matrix product on 2-vectors
 
 
 def test_a_grid_runs_as_a_sweep_does():
