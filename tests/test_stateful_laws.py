@@ -283,3 +283,21 @@ def test_the_linearisation_includes_the_law_states():
     np.testing.assert_allclose(A[np.ix_(order, order)], expected, rtol=1e-6, atol=1e-5)
     poles = np.linalg.eigvals(A)
     assert len(poles) == 6 and np.all(poles.real < 0)
+
+
+def test_the_sweep_command_sweeps_a_law_parameter(tmp_path):
+    out = tmp_path / "sweep"
+    done = subprocess.run(
+        [sys.executable, "-m", "twolink_ctl.sweep", "--law", FILTERED, "--param",
+         "T_f=0.001,0.004", "--tf", "3", "--samples", "301", "-j", "1", "--out", str(out),
+         "--no-plots"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    rows = (out / "sweep.csv").read_text().splitlines()
+    assert rows[0].split(",")[0] == "T_f" and len(rows) == 3
+    direct = tc.simulate(tc.get_law(FILTERED), T_f=0.004, **SHORT)
+    value = float(rows[2].split(",")[rows[0].split(",").index("max_error")])
+    assert value == pytest.approx(direct.metrics()["max_error"], rel=1e-12)
+    wrong = subprocess.run(
+        [sys.executable, "-m", "twolink_ctl.sweep", "--law", "pid", "--param", "T_f=1,2",
+         "--out", str(tmp_path / "wrong")], capture_output=True, text=True)
+    assert wrong.returncode == 2 and "cannot sweep 'T_f'" in wrong.stderr

@@ -27,6 +27,7 @@ import numpy as np
 from .. import sweeps
 from ..errors import SimulationError, first_line
 from ..laws import get_law
+from ..parameters import Parameter, parameter_table
 from . import common
 from .common import Column, Table, format_number
 from .stop import stops_at_once
@@ -60,7 +61,6 @@ FILES = ("sweep.csv", "sweep.FORMAT", "run.json")
 #: Rows printed as a table; a longer sweep prints its summary only.
 _TABLE_ROWS = 40
 
-_UNITS = {"kp": "1/s^2", "kv": "1/s", "ki": "1/s^3", "g": "m/s^2"}
 
 _DESCRIPTION = """\
 Sweep one control law of the two-link arm (Lewis, Abdallah & Dawson,
@@ -171,23 +171,25 @@ class _GridValues(argparse.Action):
         grid = dict(getattr(namespace, "grid", None) or {})
         if self.dest in grid:
             raise argparse.ArgumentError(self, "given twice; give all its values at once")
-        grid[self.dest] = values
+        name, values = values if self.dest == "param" else (self.dest, values)
+        if name in grid:
+            raise argparse.ArgumentError(self, f"{name} given twice; give all its values at once")
+        grid[name] = values
         namespace.grid = grid
 
 
-def _base(name):
-    return name[len("model_"):] if name.startswith("model_") else name
+def _entry(name, law=None):
+    """The declaration of a swept parameter (a law's own included)."""
+    return parameter_table(law).get(name) or Parameter(name, f"gains.{name}", name)
 
 
-def _unit(name):
-    base = _base(name)
-    return _UNITS.get(base, "kg" if base.startswith("m") or base == "payload" else "m")
+def _unit(name, law=None):
+    return _entry(name, law).unit
 
 
-def _axis_label(name):
-    base = _base(name)
-    symbol = {"kp": "Kp", "kv": "Kv", "ki": "Ki"}.get(base, base)
-    return f"{'model ' if base != name else ''}{symbol} [{_unit(name)}]"
+def _axis_label(name, law=None):
+    entry = _entry(name, law)
+    return f"{entry.symbol} [{entry.unit}]" if entry.unit else entry.symbol
 
 
 def _typeset_powers(label):
@@ -196,13 +198,17 @@ def _typeset_powers(label):
 
 
 def _help(name):
-    base = _base(name)
-    what = {"kp": "proportional gain Kp", "kv": "derivative gain Kv",
-            "ki": "integral gain Ki, laws with integral action"}.get(
-        base, f"the real arm's {base}")
-    if base != name:
-        what = f"the {base} the controller believes in"
-    return f"{what} [{_unit(name)}]"
+    entry = _entry(name)
+    return f"{entry.help} [{entry.unit}]" if entry.unit else entry.help
+
+
+def parse_law_param_values(text):
+    """``NAME=VALUES``: a law parameter's name and its values (:func:`parse_values`)."""
+    name, equals, values = str(text).partition("=")
+    name = name.strip()
+    if not equals or not name.isidentifier():
+        raise argparse.ArgumentTypeError(f"give a law parameter as NAME=VALUES, got {text!r}")
+    return name, parse_values(values)
 
 
 def _hyphenated(word):
@@ -258,12 +264,16 @@ def build_parser(prog=None):
     own(parser, "--law", default="pid", metavar="LAW",
         help="the control law: a registered name or number, or FILE.py:NAME "
              "(default: pid)")
-    common.add_scenario_arguments(parser)
+    common.add_scenario_arguments(parser, law_params=False)
     swept = parser.add_argument_group(
         "swept parameters (at least one; VALUES: START:STOP:COUNT, A,B,C or A)")
     for name in sweeps.SWEEPABLE:
         own(swept, _flag(name), dest=name, type=parse_values, action=_GridValues,
             metavar="VALUES", default=argparse.SUPPRESS, help=_help(name))
+    own(swept, "--param", dest="param", type=parse_law_param_values, action=_GridValues,
+        metavar="NAME=VALUES", default=argparse.SUPPRESS,
+        help="a parameter of the law's own (see the law's params), e.g. --param "
+             "gamma=0.5:8:6; may be given more than once")
     runs = parser.add_argument_group("running")
     own(runs, "--analyze", action="store_true",
         help="also linearise each point at rest: the worst real part of the "
@@ -395,7 +405,8 @@ def _values(result, metric):
 
 
 def _table(result, metric):
-    columns = [Column(name, f"[{_unit(name)}]", 10, lambda row, n=name: format_number(row[n]))
+    columns = [Column(name, f"[{_unit(name, result.law)}]" if _unit(name, result.law) else "",
+                      10, lambda row, n=name: format_number(row[n]))
                for name in result.parameters]
     unit = METRICS[metric].rpartition(" [")[2].rstrip("]") if "[" in METRICS[metric] else ""
     columns += [Column(metric, f"[{unit}]" if unit else "", 12,
@@ -569,7 +580,7 @@ def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
         rows = sorted(rows, key=lambda row: row[x_name])
         x = np.array([row[x_name] for row in rows])
         y = np.array([row.get(metric, math.nan) for row in rows], dtype=float)
-        label = ", ".join(f"{_axis_label(n).split(' [')[0]} = {format_number(v)}"
+        label = ", ".join(f"{_entry(n, result.law).symbol} = {format_number(v)}"
                           for n, v in zip(others, key)) or None
         ax.plot(x, y, marker="o", label=label, **palette[k % len(palette)])
         diverged = np.array([row["diverged"] for row in rows], dtype=bool)
@@ -586,11 +597,11 @@ def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
         limit = result.scenario.kp * result.scenario.kv
         ax.axvline(limit, color="black", linestyle=":", linewidth=1.2,
                    label=f"Ki = Kp Kv = {format_number(limit)} (Routh-Hurwitz)")
-    ax.set_xlabel(_typeset_powers(_axis_label(x_name)))
+    ax.set_xlabel(_typeset_powers(_axis_label(x_name, law)))
     ax.set_ylabel(_typeset_powers(METRICS.get(metric, metric)))
     counts = ", ".join(f"{n} {s}" for s, n in _statuses(result).items())
     what = METRICS[metric].split(" [")[0].split(":")[0]
-    title = f"{what.capitalize()} against {_axis_label(x_name).split(' [')[0]}, " \
+    title = f"{what.capitalize()} against {_entry(x_name, law).symbol}, " \
             f"law {law.name} ({law.title})"
     note = scenario_note(result.scenario, law)
     ax.set_title("\n".join(filter(None, [title, note, f"{len(result)} points: {counts}"])))
