@@ -498,3 +498,16 @@ def test_21_simulate_jobs_1_stopped_before_its_first_file_writes_a_true_record(t
     assert (status, stderr) == (143, "python -m twolink_ctl.simulate: terminated (SIGTERM)\n")
     assert record(tmp_path / "r")["status"] == "interrupted"
     no_debris(tmp_path / "r")
+
+
+# -- 14: where a run out of budget stopped --------------------------------------------------
+
+def test_14_the_summary_says_where_the_solver_stopped_as_the_message_does(tmp_path):
+    status, stdout, stderr = run_here("simulate", "--law", "ct", "--amplitude", "1e4", "1e4",
+                                      "--period", "0.001", "--max-steps", "300", "--tf", "1",
+                                      "--samples", "11", "--no-plots", "--out", tmp_path / "r")
+    assert status == 1
+    row = next(line for line in stdout.splitlines() if line.startswith("ct "))
+    said = stderr.split("law ct stopped at t = ")[1].split(" s")[0]
+    assert f"stopped at t = {float(said):.3g} s (--max-steps)" in row
+    assert float(said) > 0
