@@ -9,6 +9,7 @@ module                 job
 :mod:`.output`         the output folder: lock, files, the record run.json
 :mod:`.console`        stdout/stderr, terminal tables, the progress bar
 :mod:`.workers`        worker processes that stop with the command
+                       (:class:`twolink_ctl.forked.WorkerPool`)
 :mod:`.simulate`       ``python -m twolink_ctl.simulate``
 :mod:`.analyze`        ``python -m twolink_ctl.analyze``
 =====================  ======================================================
