@@ -1324,7 +1324,8 @@ def run_batches(batches, *, chunk=CHUNK, n_jobs=1, backend=None, progress=None):
         total += len(points)
     started = time.perf_counter()
     done, outputs = 0, []
-    if n_jobs == 1 and backend in (None, "sequential"):
+    # One chunk runs here: workers would only add their start.
+    if backend in (None, "sequential") and (n_jobs == 1 or len(tasks) == 1):
         used = "batch"
         results = (_run_chunk(law, scenario, piece, options, False)
                    for law, scenario, piece, options in tasks)

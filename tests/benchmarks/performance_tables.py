@@ -310,11 +310,11 @@ def ensemble_plot(section, path):
     axes[0].loglog(members, wall, "o-", label="batch")
     sweep = section["sweep"]["per_point_s"]
     axes[0].loglog(members, [sweep * n for n in members], "--", color="0.5",
-                   label="per-run sweep (its rate)")
+                   label="per-run sweep, pid (its rate)")
     loop = section["drake"].get("loop")
     if loop:
         axes[0].loglog(members, [loop["wall_s"] / loop["runs"] * n for n in members], ":",
-                       color="C3", label="Drake loop (its rate)")
+                       color="C3", label="Drake loop, computed torque + PID, equal error (its rate)")
     axes[0].set(xlabel="members N", ylabel="wall time [s]", title="cost of N runs")
     axes[0].legend(frameon=False)
     axes[1].loglog(members, per, "o-")
