@@ -2,9 +2,10 @@
 
 - ``on_pre_build``: ``docs/build_figures.py`` makes the figures and outputs
   and ``generated/numbers.json``.  Measured on a two-core machine whose
-  cores other jobs shared (load average 5 to 7): 8.2 and 12.7 minutes, all
-  but a few seconds of it the lessons' simulations, the robustness study's
-  (its 1,300 runs) longest; the pages themselves then take 15 s
+  cores other jobs shared (load average 5 to 11): 8.2, 8.5 and 12.7
+  minutes in three builds, all but a few seconds of it the lessons'
+  simulations, the robustness study's (about 1,300 runs) longest; a whole
+  ``mkdocs build`` took 9.2 minutes, the pages alone 15 s
   (``TWOLINK_DOCS_REUSE=1``).
   ``mkdocs serve`` does it once when it starts, not on every reload; while
   editing the pages only, ``TWOLINK_DOCS_REUSE=1 mkdocs serve`` keeps an
