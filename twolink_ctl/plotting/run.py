@@ -334,7 +334,10 @@ def _frame_3d(fig, ax, title):
     """
     heading = fig.suptitle(title, y=1 - _FRAME_GAP, va="top")
     height = fig.bbox.height
-    renderer = fig.canvas.get_renderer()
+    # Agg canvases (and pyplot's interactive ones built on Agg) measure text;
+    # any other canvas gets matplotlib's own renderer for the figure.
+    measure = getattr(fig.canvas, "get_renderer", None)
+    renderer = measure() if measure is not None else fig._get_renderer()
 
     def bottom(artist):
         return artist.get_window_extent(renderer).y0 / height
