@@ -31,7 +31,8 @@ from reference import LAW_NUMBER, flat_rhs
 KP, KV, KI = 100.0, 20.0, 500.0
 REST_POINTS = [(0.0, 0.0), (0.5, 0.0), (0.3, 1.2), (-0.7, 2.0), (1.4, -0.9)]
 STATE_ORDER = ["arm_q[0]", "arm_q[1]", "arm_dq[0]", "arm_dq[1]",
-               "integrator_eps[0]", "integrator_eps[1]"]
+               "integrator_eps[0]", "integrator_eps[1]",
+               "controller_theta_hat[0]", "controller_theta_hat[1]"]
 
 
 # -- the arm of SPEC.md, written out (m1 = m2 = a1 = a2 = 1, g = 9.8) -------------
@@ -163,11 +164,12 @@ def test_every_builtin_law_linearises_like_the_flat_model(law, t):
     point = analysis.trajectory_point(scenario, t)
     linear = analysis.linearize_closed_loop(law, scenario, point)
     rhs, _ = flat_rhs(LAW_NUMBER[law])
-    x = np.array(list(point.q) + list(point.dq) + [0.0, 0.0])
+    # The adaptive law's estimates where its initial() puts them: the model's masses.
+    x = np.array(list(point.q) + list(point.dq) + [0.0, 0.0, 1.0, 1.0])
 
     def central(h):
         return np.column_stack([(np.array(rhs(t, x + h * e)) - np.array(rhs(t, x - h * e)))
-                                / (2 * h) for e in np.eye(6)])
+                                / (2 * h) for e in np.eye(8)])
 
     flat = (4 * central(5e-4) - central(1e-3)) / 3
     order = [STATE_ORDER.index(name) for name in linear.state_labels]

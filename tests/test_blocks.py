@@ -152,10 +152,11 @@ def test_closed_loop_right_hand_side_is_the_flat_models(rng):
         rhs, _ = flat_rhs(number)
         for _ in range(5):
             t = rng.uniform(0, 5)
-            x = rng.normal(size=6)
+            x = rng.normal(size=8)
             labels = sys.state_labels
             order = ["arm_q[0]", "arm_q[1]", "arm_dq[0]", "arm_dq[1]",
-                     "integrator_eps[0]", "integrator_eps[1]"]
+                     "integrator_eps[0]", "integrator_eps[1]",
+                     "controller_theta_hat[0]", "controller_theta_hat[1]"]
             xs = np.array([x[order.index(name)] for name in labels])
             got = sys.dynamics(t, xs, np.zeros(0))
             want = np.array(rhs(t, x))

@@ -29,6 +29,8 @@ def test_default_solver_matches_independent_reference(law, default_results, refe
         assert np.max(np.abs(r.eps - ref["eps"])) < 1e-9
     else:
         assert r.eps is None
+    if law == "adaptive":
+        assert np.max(np.abs(r.states["theta_hat"] - ref["theta_hat"])) < 1e-8
 
 
 def test_computed_torque_error_is_the_critically_damped_solution(default_results):
@@ -197,3 +199,24 @@ def test_large_initial_error_alone_is_not_divergence():
 def test_just_below_the_stability_limit_converges():
     r = tc.simulate("pid", ki=1500.0, tf=10.0, samples=201)
     assert not r.diverged
+
+
+@pytest.mark.parametrize("ki,status", [(1900.0, "ok"), (1980.0, "ok"), (2050.0, "unstable"),
+                                       (2200.0, "unstable")])
+def test_a_growing_error_is_unstable_on_the_far_side_of_the_ki_limit(ki, status):
+    """Past Ki = Kp Kv = 2000 the error grows before it crosses any bound: the
+    run reaches tf, and is called unstable, not ok."""
+    result = tc.simulate("pid", ki=ki)
+    assert result.status == status
+    before, last = tc.simulation.error_envelopes(result.t, result.e, result.scenario.trajectory)
+    assert (last > 1.02 * before) == (status == "unstable")
+    if status == "unstable":
+        assert "grows" in result.reason and not result.diverged
+        assert result.stopped_at is None and len(result.t) == result.scenario.samples
+
+
+def test_settled_runs_of_every_kind_are_ok():
+    for law, changes in [("ct", {}), ("pd", {"trajectory": tc.Quintic()}),
+                         ("pid", {"trajectory": tc.Circle()}), ("pid", {"tau_max": (40, 15)}),
+                         ("adaptive", {"payload": 1.0}), ("ct", {"sample_period": 0.01})]:
+        assert tc.simulate(law, **changes).status == "ok", (law, changes)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import math
 import threading
 import time
@@ -91,8 +92,9 @@ class SimulationResult:
         The controller's own states (a law's :attr:`~twolink_ctl.Law.states`)
         and those of the blocks a law brings, ``{name: ndarray (n, N)}``;
         empty for the built-in laws.
-    status : {"ok", "diverged", "stopped"}
-        How the run ended: it reached ``tf``; it was stopped because the
+    status : {"ok", "unstable", "diverged", "stopped"}
+        How the run ended: it reached ``tf``; it reached ``tf`` with a
+        tracking error that grows (:func:`classified`); it was stopped because the
         loop went unstable (a state left ``|x| <= DIVERGENCE_LIMIT``, a
         tracking error grew by more than ``DIVERGENCE_ERROR_GROWTH``, half
         a turn, beyond what the run explains, or a value became non-finite:
@@ -282,8 +284,8 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
                              field="progress", value=progress)
     if scenario.sample_period is not None:  # a digital controller
         from .sampled import simulate_sampled
-        return simulate_sampled(law, scenario, scenario.sample_period,
-                                scenario.compute_delay, progress)
+        return classified(simulate_sampled(law, scenario, scenario.sample_period,
+                                           scenario.compute_delay, progress))
     if system is None:
         compiled = _compiled_loop(law, scenario)
     else:
@@ -311,8 +313,24 @@ def simulate(law, scenario=None, progress=None, *, system=None, **overrides):
         raise SimulationError(
             f"law {law.name}: the solver ({scenario.method}) failed at "
             f"t = {response.time[-1]:.6g} s: {response.message}")
-    return _result(law, scenario, response, _stop(response, timepts, watch),
-                   guard.calls, wall_time, system)
+    return classified(_result(law, scenario, response, _stop(response, timepts, watch),
+                              guard.calls, wall_time, system))
+
+
+def classified(result):
+    """`result`, "unstable" where it reached ``tf`` with a growing error.
+
+    A loop past its stability limit may take longer than the run to cross
+    a divergence bound; its error's envelope grows all the same.  The rule:
+    over the last two cycles of a periodic reference (two quarters of the
+    run otherwise) the largest ``|e|`` grows by more than
+    :data:`UNSTABLE_GROWTH` and ends above :data:`UNSTABLE_FLOOR`.
+    """
+    if result.status != "ok":
+        return result
+    reason = _growth(result.t, result.e, result.scenario.trajectory)
+    return result if reason is None else dataclasses.replace(result, status="unstable",
+                                                             reason=reason)
 
 
 #: The outputs a diagram must give for a :class:`SimulationResult`.

@@ -56,13 +56,13 @@ LOCK_NAME = ".twolink_ctl.lock"
 RECORD_NAME = "run.json"
 
 #: The values of ``run.json``'s ``status``, from the best to the worst.
-RUN_STATUSES = ("ok", "diverged", "failed", "interrupted")
+RUN_STATUSES = ("ok", "unstable", "diverged", "failed", "interrupted")
 
 # How much the folder probe writes [bytes]: room for a small file.
 _PROBE_BYTES = 4096
 
 #: What a law's entry in ``run.json``'s ``outcomes`` may say.
-OUTCOMES = ("ok", "diverged", "stopped", "failed")
+OUTCOMES = ("ok", "unstable", "diverged", "stopped", "failed")
 
 
 def versions():
@@ -329,7 +329,7 @@ class OutputRun:
         self.outcomes[law] = {"status": status, "reason": reason}
 
     def run_status(self, ending=None):
-        """``"ok"``, ``"diverged"``, ``"failed"`` or ``"interrupted"``, as things stand.
+        """``"ok"``, ``"unstable"``, ``"diverged"``, ``"failed"`` or ``"interrupted"``.
 
         `ending` is the exception that ended the command early, if any.
         """
@@ -338,7 +338,7 @@ class OutputRun:
             return "interrupted" if isinstance(ending, KeyboardInterrupt) else "failed"
         if ends & {"failed", "stopped"} or self.writer.problems:
             return "failed"
-        return "diverged" if "diverged" in ends else "ok"
+        return next((status for status in ("diverged", "unstable") if status in ends), "ok")
 
     # -- the end ----------------------------------------------------------------
 

@@ -162,6 +162,8 @@ def _row(table, result):
         line += f"  diverged at t = {result.diverged_at:.3g} s"
     elif result.status == "stopped":
         line += f"  stopped at t = {_stopped_at(result):.3g} s (--max-steps)"
+    elif result.status == "unstable":
+        line += "  unstable: its error grows"
     return line
 
 
@@ -387,6 +389,9 @@ def _report(console, out, table, law, outcome):
     elif result.status == "stopped":
         console.error(f"law {law.name} stopped at t = {_stopped_at(result):.4g} s: "
                       f"{result.stop_reason}; the run up to then is in {out.path}{os.sep}")
+    elif result.status == "unstable":
+        console.error(f"law {law.name} is unstable: {result.reason}; the run is in "
+                      f"{out.path}{os.sep}")
     status = "failed" if outcome.writer.problems else result.status
     out.outcome(law.name, status, result.stop_reason)
     return result

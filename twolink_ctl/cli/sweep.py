@@ -79,8 +79,8 @@ x axis, each combination of the others a line of its own).
 
 examples:
   python -m twolink_ctl.sweep --law pid --ki 0:2500:26 --out results/sweep
-      the steady error of PID against Ki; past Ki = Kp*Kv = 2000 the runs
-      diverge (marked in the figure)
+      the steady error of PID against Ki; past Ki = Kp*Kv = 2000 the loop is
+      unstable: its error grows, and the largest gains diverge (both marked)
   python -m twolink_ctl.sweep --law ct --model-m2 0.5:1.5:11 --tf 5
       computed torque with a wrong belief about the second mass
   python -m twolink_ctl.sweep --law pid --ki 0:1500:16 --kp 100,200 --analyze
@@ -92,15 +92,16 @@ files written into DIR:
   sweep.csv     one row per point: the swept parameters, max_error,
                 max_error_last_half, rms_error, final_error [rad],
                 peak_torque1, peak_torque2 [N m], diverged, status (ok,
-                diverged, stopped, failed), diverged_at [s], nfev, (with
+                unstable, diverged, stopped, failed), diverged_at [s], nfev, (with
                 --analyze max_real_part [1/s], min_damping, ki_limit
                 [1/s^3]), wall_time [s], reason
-  sweep.FORMAT  --metric against the swept parameter, diverged points marked
+  sweep.FORMAT  --metric against the swept parameter, unstable and diverged
+                points marked
   run.json      the scenario, the law, the grid, versions, the command, status
 Other files in DIR are left alone; one run at a time may write into DIR.
 
-exit status: 0 the sweep ran (points that diverged are results: marked in
-the table and the figure); 1 a point failed or used up --max-steps, or a
+exit status: 0 the sweep ran (points that are unstable or diverged are
+results: marked in the table and the figure); 1 a point failed or used up --max-steps, or a
 file could not be written; 2 bad usage or input (nothing written); 130
 interrupted (Ctrl-C), 143 terminated (SIGTERM), 129 hung up (SIGHUP):
 workers stopped, temporary files removed, run.json says so.
@@ -380,7 +381,8 @@ def _dask_client(address, timeout):
 
 def _statuses(result):
     counts = collections.Counter(result.column("status").tolist())
-    return {status: counts[status] for status in ("ok", "diverged", "stopped", "failed")
+    return {status: counts[status] for status in ("ok", "unstable", "diverged", "stopped",
+                                                  "failed")
             if counts[status]}
 
 
@@ -389,7 +391,7 @@ def _summary(result, metric):
     words = ", ".join(f"{n} {status}" for status, n in counts.items())
     line = f"{len(result)} point{'s' if len(result) != 1 else ''}: {words}"
     values = _values(result, metric)
-    usable = np.isfinite(values) & ~result.column("diverged")
+    usable = np.isfinite(values) & (result.column("status") == "ok")
     if usable.any() and metric != "wall_time":
         best = int(np.nanargmin(np.where(usable, values, np.nan)))
         at = ", ".join(f"{name} = {format_number(result.rows[best][name])}"
@@ -550,7 +552,7 @@ def _write_files(out, result, args):
 # -- the figure -----------------------------------------------------------------------------------
 
 def sweep_figure(result, metric=DEFAULT_METRIC):
-    """`metric` against the first swept parameter; diverged points marked.
+    """`metric` against the first swept parameter; unstable and diverged points marked.
 
     Each combination of the other swept parameters is a line of its own.
     The y axis is logarithmic where the values span two decades or more.
@@ -575,7 +577,7 @@ def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
     for row in result.rows:
         groups[tuple(row[n] for n in others)].append(row)
     fig, (ax,) = new_figure(size=(8.0, 4.6))
-    marked = False
+    marked = ""
     for k, (key, rows) in enumerate(groups.items()):
         rows = sorted(rows, key=lambda row: row[x_name])
         x = np.array([row[x_name] for row in rows])
@@ -584,10 +586,17 @@ def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
                           for n, v in zip(others, key)) or None
         ax.plot(x, y, marker="o", label=label, **palette[k % len(palette)])
         diverged = np.array([row["diverged"] for row in rows], dtype=bool)
+        unstable = np.array([row["status"] == "unstable" for row in rows], dtype=bool)
         if diverged.any():
             ax.plot(x[diverged], y[diverged], linestyle="none", marker="X", markersize=9,
-                    color="#c0392b", label=None if marked else "diverged (value up to then)")
-            marked = True
+                    color="#c0392b",
+                    label=None if "d" in marked else "diverged (value up to then)")
+            marked += "d"
+        if unstable.any():
+            ax.plot(x[unstable], y[unstable], linestyle="none", marker="^", markersize=8,
+                    markerfacecolor="none", color="#c0392b",
+                    label=None if "u" in marked else "unstable (its error grows)")
+            marked += "u"
     values = _values(result, metric)
     finite = values[np.isfinite(values)]
     if finite.size and finite.min() > 0 and finite.max() >= 100 * finite.min():
@@ -598,15 +607,20 @@ def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
         ax.axvline(limit, color="black", linestyle=":", linewidth=1.2,
                    label=f"Ki = Kp Kv = {format_number(limit)} (Routh-Hurwitz)")
     ax.set_xlabel(_typeset_powers(_axis_label(x_name, law)))
-    ax.set_ylabel(_typeset_powers(METRICS.get(metric, metric)))
+    label = METRICS.get(metric, metric)
+    if set(_statuses(result)) - {"ok"}:
+        label = label.split(": ")[-1]
+    ax.set_ylabel(_typeset_powers(label))
     counts = ", ".join(f"{n} {s}" for s, n in _statuses(result).items())
-    what = METRICS[metric].split(" [")[0].split(":")[0]
-    title = f"{what.capitalize()} against {_entry(x_name, law).symbol}, " \
+    what = METRICS[metric].split(" [")[0]
+    # "Steady" only where every run settled: otherwise what was measured.
+    what = what.split(": ")[-1] if set(_statuses(result)) - {"ok"} else what.split(":")[0]
+    title = f"{what[0].upper() + what[1:]} against {_entry(x_name, law).symbol}, " \
             f"law {law.name} ({law.title})"
     note = scenario_note(result.scenario, law)
     ax.set_title("\n".join(filter(None, [title, note, f"{len(result)} points: {counts}"])))
     if ax.get_legend_handles_labels()[0]:
-        legend_outside(ax)
+        legend_outside(ax, where="below")
     return fig
 
 

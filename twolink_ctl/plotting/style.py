@@ -293,6 +293,8 @@ def _stop_note(result):
     if getattr(result, "status", "ok") == "stopped" and len(result.t):
         reason = (getattr(result, "stop_reason", None) or "stopped").split(":")[0]
         return f"stopped at t = {result.t[-1]:.3g} s: {reason}"
+    if getattr(result, "status", "ok") == "unstable":
+        return "unstable: its error grows over the run's last cycles"
     return ""
 
 
