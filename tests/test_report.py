@@ -209,3 +209,8 @@ def test_a_column_of_errors_reads_one_way():
     assert cells == ["1.86e-11", "4.47e-04", "1.30e-02"]
     assert {len(cell) for cell in cells} == {8}
     assert [report.format_fixed(v) for v in (35.14, 1222.0)] == ["35.1", "1222.0"]
+
+
+def test_a_range_reads_low_to_high_with_a_true_minus():
+    assert report.format_range(-0.482, 0.404) == "\u22120.48 to 0.40"
+    assert report.format_range(float("-inf"), 2.0, 1) == "\u2212inf to 2.0"

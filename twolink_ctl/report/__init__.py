@@ -21,13 +21,13 @@ law ct (computed torque): Kp = 100, Kv = 20
 from __future__ import annotations
 
 from .text import (FLAVOURS, disk_margin_text, format_matrix, format_number, format_poles,
-                   format_fixed, format_relative_difference, format_scientific, scenario_text, static_margin_note,
+                   format_fixed, format_range, format_relative_difference, format_scientific, scenario_text, static_margin_note,
                    gain_margin_range_text, gain_margin_text, gains_text, margin_range_table,
                    margin_table, pole_groups, pole_text, table)
 from .terminal import terminal_report
 from .markdown import FIGURE_CAPTIONS, markdown_report
 
-__all__ = ["FLAVOURS", "FIGURE_CAPTIONS", "format_number", "format_scientific", "format_fixed",
+__all__ = ["FLAVOURS", "FIGURE_CAPTIONS", "format_number", "format_scientific", "format_fixed", "format_range",
            "format_relative_difference", "format_poles",
            "format_matrix",
            "pole_groups", "pole_text", "gain_margin_text", "gain_margin_range_text",

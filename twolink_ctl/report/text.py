@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-__all__ = ["FLAVOURS", "format_number", "format_scientific", "format_fixed",
+__all__ = ["FLAVOURS", "format_number", "format_scientific", "format_fixed", "format_range",
            "format_relative_difference", "format_poles", "format_matrix", "gains_text",
            "pole_groups", "pole_text", "gain_margin_text", "gain_margin_range_text", "table",
            "margin_table", "margin_range_table", "static_margin_note", "scenario_text", "disk_margin_text"]
@@ -82,6 +82,28 @@ def format_fixed(value, decimals=1):
     if not math.isfinite(value):
         return format_number(value)
     return f"{value:.{decimals}f}"
+
+
+def format_range(low, high, decimals=2):
+    """A range for prose or a table cell: ``"−0.48 to 0.40"``.
+
+    Both ends with the same number of decimals and a true minus sign
+    (U+2212), never a hyphen that reads as a dash between the two ends.
+
+    Examples
+    --------
+    >>> format_range(-0.482, 0.404)
+    '−0.48 to 0.40'
+    >>> format_range(1.2, 3.456, 1)
+    '1.2 to 3.5'
+    """
+    def end(value):
+        value = float(value)
+        if not math.isfinite(value):
+            return format_number(value).replace("-", "\u2212")
+        return f"{value:.{decimals}f}".replace("-", "\u2212")
+
+    return f"{end(low)} to {end(high)}"
 
 
 def format_relative_difference(value):
