@@ -89,7 +89,9 @@ def test_ctrl_c_stops_with_exit_130_and_no_partial_files(tmp_path, capsys, monke
     status, text, err = run_cli(["--law", "ct", "--out", out] + FAST, capsys)
     assert status == 130
     assert err.strip().endswith("interrupted") and "Traceback" not in err
-    assert not out.exists() or not any(out.iterdir())
+    # Only the record is left, and it says how the run ended.
+    assert sorted(p.name for p in out.iterdir()) == ["run.json"]
+    assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
 
 
 BAD_INPUT = [

@@ -272,8 +272,11 @@ def test_a_run_that_uses_up_max_steps_stops_labelled_with_exit_1(tmp_path):
     _, columns = read_csv(tmp_path / "ct.csv")
     assert 2 <= columns.shape[1] < 101                  # the part computed is written
     row = next(line for line in stdout.splitlines() if line.startswith("ct "))
-    assert f"stopped at t = {columns[0, -1]:.3g} s (--max-steps)" in row
     assert stderr.startswith(f"{PROG}: error: law ct stopped at t = ")
+    # The row and the message say the same time: where the solver stopped.
+    stopped_at = float(stderr.split("stopped at t = ")[1].split(" s")[0])
+    assert f"stopped at t = {stopped_at:.3g} s (--max-steps)" in row
+    assert stopped_at >= columns[0, -1]
     assert "the solver is taking very small steps" in stderr and "Radau" in stderr
     record = json.loads((tmp_path / "run.json").read_text())
     assert record["status"] == "failed" and record["failed"] == ["ct"]

@@ -94,3 +94,9 @@ def test_solver_method_near_miss_suggests_the_real_name():
 
 def test_error_type_is_a_value_error():
     assert issubclass(tc.ParameterError, ValueError)
+
+
+@pytest.mark.parametrize("path", [None, 3, b"model.toml"])
+def test_a_model_file_named_by_something_else_than_a_path_is_one_line(path):
+    with pytest.raises(tc.ParameterError, match="a model file is named by a path"):
+        tc.Scenario.from_toml(path)

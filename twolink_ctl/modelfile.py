@@ -77,6 +77,9 @@ FILE_KEYS = {
 
 def read_text(path):
     """The text of a model file, checked against the limits; BOM removed."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ParameterError(f"a model file is named by a path, got {type(path).__name__}",
+                             field="model", value=path, allowed="a str or a pathlib.Path")
     shown = str(path)
     if shown == "":
         raise ParameterError("no model file given (the name is empty)", field="model")

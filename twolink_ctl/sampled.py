@@ -58,7 +58,7 @@ from .errors import ParameterError, SimulationError
 from .laws import get_law
 from .scenario import Scenario
 from .signals import indexed
-from .simulation import (DIVERGENCE_ERROR_GROWTH, STOPPED_REASON, _Progress, _result,
+from .simulation import (DIVERGENCE_ERROR_GROWTH, _Progress, _result, stopped_reason,
                          divergence_bounds, initial_state)
 from .parameters import PARAMETERS
 from .scenario import COMPUTE_DELAYS
@@ -305,7 +305,7 @@ class _SampledLoop:
                     run.status, run.stopped_at, run.reason = "diverged", tf, cause
         except _BudgetUsed as used:
             run.status, run.stopped_at = "stopped", used.t
-            run.reason = STOPPED_REASON.format(budget=scenario.max_steps, t=used.t)
+            run.reason = stopped_reason(scenario.max_steps, used.t, scenario.method)
         except _NonFinite as blown:
             run.status, run.stopped_at = "diverged", blown.t
             run.reason = "a value became infinite or NaN"

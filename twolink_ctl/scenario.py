@@ -92,10 +92,13 @@ STATE_LIMIT = 1.0e3
 #: this caps a run's output near 130 MB.
 MAX_SAMPLES = int(PARAMETERS["samples"].high)
 
-#: Default budget of right-hand-side calls for one run: ~100 times what
-#: Example 3.4-1 needs at the default tolerances, a minute or so of solver
-#: time.  A run that uses it up stops, labelled, instead of running on.
-MAX_STEPS = 2_000_000
+#: Default budget of right-hand-side calls for one run: some 70 times what
+#: Example 3.4-1's 10 s need at the default tolerances (about 2,700), enough
+#: for a non-stiff run of some 10 minutes of simulated time.  A run that
+#: uses it up stops, labelled, instead of running on: on a stiff problem,
+#: whose calls cost some 270 us (measured: a 1e4-rad sinusoid at a 1 ms
+#: period), after about a minute.
+MAX_STEPS = 200_000
 
 #: Accepted final times [s].
 TF_RANGE = (PARAMETERS["tf"].low, PARAMETERS["tf"].high)

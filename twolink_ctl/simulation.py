@@ -55,8 +55,14 @@ PROGRESS_INTERVAL = 0.1
 
 STOPPED_REASON = ("the solver is taking very small steps (a stiff or badly scaled "
                   "problem): it used up its budget of {budget:,} right-hand-side "
-                  "calls at t = {t:.6g} s; try method 'Radau' or 'LSODA', or a "
-                  "larger max_steps")
+                  "calls at t = {t:.6g} s")
+
+
+def stopped_reason(budget, t, method):
+    """:data:`STOPPED_REASON`, and what to try: the stiff methods `method` is not."""
+    others = " or ".join(f"method '{name}'" for name in ("Radau", "LSODA")
+                         if name != str(method))
+    return STOPPED_REASON.format(budget=budget, t=t) + f"; try {others}, or a larger max_steps"
 
 
 @dataclass(frozen=True, eq=False)
@@ -540,7 +546,7 @@ class _Bounds:
         self.state_limit, self.error_limit = divergence_bounds(scenario, timepts)
         # The reference's six floats; its angles are the first two.
         self.reference = reference_entries(scenario.trajectory)
-        self.budget, self.tf = scenario.max_steps, scenario.tf
+        self.budget, self.tf, self.method = scenario.max_steps, scenario.tf, scenario.method
 
 
 class _Progress:
@@ -631,7 +637,7 @@ class _Watch:
     def __init__(self, bounds, counted, progress):
         self.rows, self.reference = bounds.rows, bounds.reference
         self.state_limit, self.error_limit = bounds.state_limit, bounds.error_limit
-        self.counted, self.budget = counted, bounds.budget
+        self.counted, self.budget, self.method = counted, bounds.budget, bounds.method
         self.report = None if progress is None else _Progress(progress, bounds.tf)
         self.time = self.cause = self.used_up_at = None
 
@@ -665,7 +671,7 @@ class _Watch:
     def stop(self):
         """``(status, reason)`` of the stop this event made, in words."""
         if self.cause == "budget":
-            return "stopped", STOPPED_REASON.format(budget=self.budget, t=self.time)
+            return "stopped", stopped_reason(self.budget, self.time, self.method)
         return "diverged", {
             "non-finite": "a value became infinite or NaN",
             "state": f"a state passed {self.state_limit:.4g} rad, rad/s or rad s",
