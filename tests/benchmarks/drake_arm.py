@@ -135,6 +135,8 @@ def main(argv=None):
                     seconds, evaluations, q = run(diagram, plant, integrator, accuracy, grid,
                                                   mode=mode)
                     times.append(seconds)
+                    if seconds > 2.0:   # a slow setting once: it is far from the fair ones
+                        break
                 table.append({"integrator": integrator, "accuracy": accuracy, "mode": mode,
                               "wall_s": sorted(times), "derivative_evaluations": evaluations,
                               "q": q.tolist()})
