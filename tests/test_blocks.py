@@ -18,7 +18,7 @@ def test_arm_block_signals():
 
 
 def test_trajectory_block_matches_the_original_formulas():
-    traj = tc.trajectory_system(tc.SinusoidTrajectory((0.2, 0.3), period=2.0))
+    traj = tc.trajectory_system(tc.Sinusoid((0.2, 0.3), period=2.0))
     assert traj.name == "trajectory" and traj.ninputs == 0 and traj.nstates == 0
     t = 0.7
     w = np.pi / 2.0
@@ -30,7 +30,7 @@ def test_trajectory_block_matches_the_original_formulas():
 
 
 def test_trajectory_derivatives_are_consistent():
-    traj = tc.SinusoidTrajectory((0.1, -0.4), period=0.7)
+    traj = tc.Sinusoid((0.1, -0.4), period=0.7)
     t, h = 1.234, 1e-6
     q0, dq0, ddq0 = traj.desired(t)
     qp, dqp, _ = traj.desired(t + h)

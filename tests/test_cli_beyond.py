@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import twolink_ctl as tc
-from twolink_ctl.analyze import main as analyze_main
-from twolink_ctl.simulate import main as simulate_main
-from twolink_ctl.sweep import main as sweep_main
+from twolink_ctl.cli.analyze import main as analyze_main
+from twolink_ctl.cli.simulate import main as simulate_main
+from twolink_ctl.cli.sweep import main as sweep_main
 
 QUICK = ["--tf", "2", "--samples", "201", "--no-plots"]
 

@@ -16,10 +16,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import twolink_ctl as tc
-from twolink_ctl.analyze import main as analyze_main
+from twolink_ctl.cli.analyze import main as analyze_main
 from twolink_ctl.cli import console as console_module
 from twolink_ctl.cli.simulate import summary_table
-from twolink_ctl.simulate import main as simulate_main
+from twolink_ctl.cli.simulate import main as simulate_main
 
 PROG = "python -m twolink_ctl.simulate"
 QUICK = ["--tf", "1", "--samples", "101", "--no-plots"]
@@ -336,14 +336,17 @@ class _Stub:
     (float("inf"), float("nan"), 1e-5, 82.3125, 82.3),
 ])
 def test_table_columns_stay_separate_at_any_magnitude(values):
-    """Item 16: no ``1.11e-162.898e+04``; one number format (``82.31`` beside ``82.3``)."""
+    """No ``1.11e-162.898e+04``; one number format per column: errors with
+    three significant digits, scientific; torques to 0.1 N m."""
+    from twolink_ctl.report import format_fixed, format_scientific
+
     table = summary_table()
     cells = table.row(_Stub(values)).split()
     assert len(cells) == len(table.columns)
-    shown = [float("nan") if c == "none" else float(c) for c in cells[1:6]]
-    np.testing.assert_allclose(shown, values, rtol=5e-4, equal_nan=True)
-    finite = [(c, v) for c, v in zip(cells[1:6], values) if np.isfinite(v)]
-    assert [c for c, _ in finite] == [f"{v:.4g}" for _, v in finite]
+    forms = [format_scientific] * 3 + [format_fixed] * 2
+    assert cells[1:6] == [form(v) for form, v in zip(forms, values)]
+    shown = [float("nan") if c == "none" else float(c) for c in cells[1:4]]
+    np.testing.assert_allclose(shown, values[:3], rtol=5e-3, equal_nan=True)
 
 
 def test_gains_at_the_stability_limit_warn_of_a_marginal_loop(tmp_path):
@@ -392,9 +395,10 @@ def test_the_progress_bar_waits_and_then_draws_how_far_the_run_has_come():
     assert stream.getvalue().endswith("\r\x1b[K") and not bar.visible
 
 
-def test_tc_simulate_is_the_function_also_after_importing_the_command():
-    import twolink_ctl.simulate  # noqa: F401  (binds the module over the attribute)
+def test_tc_simulate_is_the_function_also_after_importing_the_commands():
+    import twolink_ctl.cli.simulate  # noqa: F401
+    import twolink_ctl.cli.sweep  # noqa: F401
 
     r = tc.simulate("ct", tf=0.1, samples=3)
     assert isinstance(r, tc.SimulationResult) and r.status == "ok"
-    assert tc.simulate.main is simulate_main
+    assert callable(tc.sweep) and tc.sweep.__module__ == "twolink_ctl.sweeps"

@@ -24,7 +24,7 @@ import twolink_ctl as tc
 from twolink_ctl import simulation
 from twolink_ctl.cli import output
 from twolink_ctl.cli.simulate import COMPARISON_COLUMNS
-from twolink_ctl.simulate import main
+from twolink_ctl.cli.simulate import main
 
 LAW_NAMES = tuple(tc.LAWS)
 SEVEN = ("angles", "velocities", "phase", "tool_desired", "tool_path", "torques", "errors")
@@ -106,12 +106,12 @@ def test_summary_row_shows_the_runs_own_numbers(pid_run):
     m = tc.simulate("pid", tf=2.0, samples=201).metrics()
     assert row[0] == "pid"
     # It leads with the error after the transient; the whole run's max |e|
-    # (the initial error, 0.1 for every law) is not shown.  Every number
-    # has four significant digits.
-    assert row[1:4] == [f"{m[k]:.4g}" for k in ("max_error_last_half", "rms_error",
+    # (the initial error, 0.1 for every law) is not shown.  Errors have three
+    # significant digits, torques one decimal.
+    assert row[1:4] == [f"{m[k]:.2e}" for k in ("max_error_last_half", "rms_error",
                                                  "final_error")]
-    assert f"{m['max_error']:.4g}" not in row
-    assert row[4:6] == [f"{v:.4g}" for v in m["peak_torque"]]
+    assert f"{m['max_error']:.2e}" not in row
+    assert row[4:6] == [f"{v:.1f}" for v in m["peak_torque"]]
     assert row[6] == tc.Scenario().method and int(row[7]) > 100
     assert lines[-1].startswith("wrote 11 files to ")
     assert all(len(line) <= 90 for line in lines[header:header + 3])

@@ -15,7 +15,7 @@ def test_default_is_lewis_example_3_4_1():
     s = tc.Scenario()
     assert s.arm == tc.ArmParams(1.0, 1.0, 1.0, 1.0, 9.8)
     assert s.model is None and s.controller_model == s.arm
-    assert s.trajectory == tc.SinusoidTrajectory((0.1, 0.1), 1.0)
+    assert s.trajectory == tc.Sinusoid((0.1, 0.1), 1.0)
     assert (s.kp, s.kv, s.ki) == (100.0, 20.0, 500.0)
     assert s.x0 == (0.1, 0.0, 0.0, 0.0)
     assert (s.tf, s.samples) == (10.0, 1000)

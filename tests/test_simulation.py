@@ -92,7 +92,7 @@ def test_result_fields_and_shapes(default_results):
     for name in ("q", "dq", "q_desired", "dq_desired", "e", "de", "tau", "eps"):
         assert getattr(r, name).shape == (2, 1000), name
     np.testing.assert_allclose(r.e, r.q_desired - r.q, atol=1e-15)
-    q_d, dq_d, _ = tc.SinusoidTrajectory().desired(r.t)
+    q_d, dq_d, _ = tc.Sinusoid().desired(r.t)
     np.testing.assert_allclose(r.q_desired, q_d, atol=1e-15)
     np.testing.assert_allclose(r.q[:, 0], [0.1, 0.0])
     assert r.response.time.shape == (1000,)

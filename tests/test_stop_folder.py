@@ -18,8 +18,8 @@ import pytest
 from twolink_ctl import files, simulation
 from twolink_ctl.cli import output
 from twolink_ctl.cli import simulate as simulate_command
-from twolink_ctl.simulate import main as simulate_main
-from twolink_ctl.analyze import main as analyze_main
+from twolink_ctl.cli.simulate import main as simulate_main
+from twolink_ctl.cli.analyze import main as analyze_main
 
 PROG = "python -m twolink_ctl.simulate"
 QUICK = ["--tf", "0.5", "--samples", "26", "--no-plots"]

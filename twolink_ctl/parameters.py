@@ -25,7 +25,7 @@ name                model-file key              symbol     unit             opti
 ``max_steps``       ``simulation.max_steps``    max steps                   ``--max-steps``
 ``backcalc_gain``   ``actuators.backcalc_gain`` Kb         rad/(N m)        ``--backcalc-gain``
 ``sample_period``   ``controller.sample_period``  T        s                ``--sample-period``
-``compute_delay``   ``controller.compute_delay``  delay    samples          ``--compute-delay``
+``compute_delay``   ``controller.compute_delay``  delay    sample           ``--compute-delay``
 ==================  ==========================  =========  ===============  ================
 
 (``--kp`` is in N m/rad and ``--kv`` in N m s/rad for a law that does not
@@ -150,7 +150,7 @@ PARAMETERS = {p.name: p for p in (
               "a digital controller's sample period: the law is evaluated every T "
               "and its torque held until the next sample (at most tf)",
               "--sample-period", sweepable=True),
-    Parameter("compute_delay", "controller.compute_delay", "delay", "samples", 0, 1,
+    Parameter("compute_delay", "controller.compute_delay", "delay", "sample", 0, 1,
               "a digital controller's computation delay: 0 (the torque applies at "
               "once) or 1 (one period later)", "--compute-delay", whole=True),
 )}

@@ -181,9 +181,6 @@ class Scenario:
     backcalc_gain : float
         Back-calculation gain ``Kb`` [rad/(N m)], in [1e-6, 1e3]; 0.1 by
         default.
-
-    Each number's name, model-file key, unit and range are declared once,
-    in :data:`twolink_ctl.parameters.PARAMETERS`.
     sample_period : float or None
         ``None``: a continuous controller.  Otherwise the period T [s] of a
         digital one: the law is evaluated at t = kT on the state at kT and
@@ -198,6 +195,9 @@ class Scenario:
         ``{name: number}``; those left out take the law's defaults.  They are
         checked against the law when it runs (a name it does not declare, a
         value out of its range), and written in ``[gains]``.
+
+    Each number's name, model-file key, unit and range are declared once,
+    in :data:`twolink_ctl.parameters.PARAMETERS`.
 
     Examples
     --------

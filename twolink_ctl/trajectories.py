@@ -151,11 +151,6 @@ class Sinusoid:
                 "period": self.period}
 
 
-# The name the sinusoid had before trajectories were plug-ins, so that old
-# scripts still run; not part of the API (``Sinusoid`` is the one name).
-SinusoidTrajectory = Sinusoid
-
-
 @dataclass(frozen=True)
 class Quintic:
     """A rest-to-rest move in joint space, then holding the end.

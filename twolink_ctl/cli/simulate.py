@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import simulation
+from .. import report, simulation
 from ..errors import SimulationError
 from ..files import atomic_writer
 from ..laws import get_law
@@ -57,7 +57,7 @@ examples:
       every law on Lewis Example 3.4-1; figures and CSV files in results/
   python -m twolink_ctl.simulate --law pid --ki 2500 --animate
       an integral gain above Kp*Kv = 2000: a warning, then the arm winds up
-      until the run stops at t = 9.17 s (exit status 1), and a GIF of it
+      until the run stops (exit status 1), and a GIF of it
   python -m twolink_ctl.simulate --law ct --matlab-ode23 --format pdf --out ode23
       law 1 with the original MATLAB solution's ode23 settings, figures as PDF
   python -m twolink_ctl.simulate --law my_law.py:law --trajectory circle
@@ -124,10 +124,10 @@ def build_parser(prog=None):
 
 # -- the summary table ------------------------------------------------------------
 
-def _metric(key, index=None):
+def _metric(key, index=None, form=report.format_scientific):
     def cell(result):
         value = result.metrics()[key]
-        return format_number(value if index is None else value[index])
+        return form(value if index is None else value[index])
     return cell
 
 
@@ -139,8 +139,8 @@ _COLUMNS = (
     Column("max |e|", "2nd half", 9, _metric("max_error_last_half")),
     Column("RMS e", "[rad]", 9, _metric("rms_error")),
     Column("final|e|", "[rad]", 9, _metric("final_error")),
-    Column("|tau1|", "[N m]", 9, _metric("peak_torque", 0)),
-    Column("|tau2|", "[N m]", 9, _metric("peak_torque", 1)),
+    Column("|tau1|", "[N m]", 9, _metric("peak_torque", 0, report.format_fixed)),
+    Column("|tau2|", "[N m]", 9, _metric("peak_torque", 1, report.format_fixed)),
     Column("solver", "", 6, lambda r: r.scenario.method),
     Column("RHS", "calls", 7, lambda r: str(r.nfev)),
     Column("wall", "[s]", 6, lambda r: f"{r.wall_time:.2f}"),
@@ -337,18 +337,23 @@ _FILE_ONLY_BACKENDS = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
 
 
 def _gains_text(scenario, laws):
-    """``Kp = 100, Kv = 20, Ki = 500 (pid)``: the gains the laws use, only those."""
+    """``Kp = 100, Kv = 20, Ki = 500 (pid)``: the gains the laws use, only those,
+    and the laws' own parameters (``lam = 5 (robust)``)."""
+    values = {law.name: {**{g: getattr(scenario, g) for g in law.gain_names},
+                         **law.param_values(common.scenario_for(law, scenario).law_params)}
+              for law in laws}
     parts = []
-    for name in dict.fromkeys(g for law in laws for g in law.gain_names):
-        users = [law.name for law in laws if name in law.gain_names]
-        part = f"{name.capitalize()} = {format_number(getattr(scenario, name))}"
+    for name in dict.fromkeys(key for own in values.values() for key in own):
+        users = [law.name for law in laws if name in values[law.name]]
+        shown = name.capitalize() if name in ("kp", "kv", "ki") else name
+        part = f"{shown} = {format_number(values[users[0]][name])}"
         parts.append(part if len(users) == len(laws) else f"{part} ({', '.join(users)})")
     return ", ".join(parts)
 
 
 def _describe(scenario, args, laws):
     """Two lines: what is simulated, and where the results go."""
-    source = args.model or "built-in Lewis Example 3.4-1"
+    source = report.scenario_text(scenario, laws, args.model)
     names = ", ".join(law.name for law in laws)
     return (f"scenario: {source}; {_gains_text(scenario, laws)}; "
             f"tf = {format_number(scenario.tf)} s, {scenario.samples} samples; "

@@ -33,7 +33,6 @@ import sys
 import threading
 import warnings
 
-from .._startup import restore_interrupts
 from ..errors import ParameterError, SimulationError, first_line
 from ..forked import STOP_SIGNALS
 from .console import silence_stdout
@@ -193,7 +192,6 @@ def run(parser, body, argv=None):
     is not an error.  No traceback reaches the user: any other exception (a
     bug) is ``prog: error: unexpected TYPE: message``, exit 1.
     """
-    restore_interrupts()   # from here on, SIGINT is handled below
     with _stop_signals() as stops:
         try:
             try:

@@ -42,6 +42,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from ..files import atomic_path
+from ..parameters import label
 from .formulas import share_mathtext
 from .layout import MarginLayout, set_suptitle
 
@@ -234,6 +235,9 @@ def describe_changes(changes):
             parts.append(f"trajectory {value}")
         elif section in ("trajectory", "actuators"):
             parts.append(f"{name} = {text}")
+        elif section == "controller":   # a digital controller: T = 0.01 s, delay = 1 sample
+            if value or name != "compute_delay":
+                parts.append(label(name, value))
         else:
             parts.append(f"{key} = {text}")
     return ", ".join(parts)

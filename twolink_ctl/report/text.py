@@ -77,11 +77,13 @@ def format_fixed(value, decimals=1):
     --------
     >>> [format_fixed(v) for v in (35.14, 12.3, 1222.0)]
     ['35.1', '12.3', '1222.0']
+    >>> format_fixed(2.5e9)   # past a million, what fits a column: scientific
+    '2.50e+09'
     """
     value = float(value)
     if not math.isfinite(value):
         return format_number(value)
-    return f"{value:.{decimals}f}"
+    return f"{value:.{decimals}f}" if abs(value) < 1e6 else format_scientific(value)
 
 
 def format_range(low, high, decimals=2):
