@@ -43,6 +43,8 @@ def run_main(*argv):
 
 def law_files(law, fmt="png", animate=False):
     names = {f"{law}.csv", f"{law}_summary.{fmt}"} | {f"{law}_{f}.{fmt}" for f in SEVEN}
+    if tc.get_law(law).states:   # the controller's own states
+        names.add(f"{law}_states.{fmt}")
     return names | ({f"{law}_arm.gif"} if animate else set())
 
 

@@ -11,44 +11,33 @@ and simulated with :func:`control.input_output_response`.
 (2, 1000)
 """
 
-import sys as _sys
+from ._commands import interrupt_quietly_while_starting
 
-try:
-    from .laws import (LAWS, SIGNALS_A_LAW_READS, Gains, Law, Param, get_law, load_law,
-                       register_law)
-    from .trajectories import (TRAJECTORIES, Circle, Quintic, Sinusoid,
-                               register_trajectory, trajectory_from_dict)
-    from .blocks import arm_system, controller_system, integrator_system, trajectory_system
-    from .diagram import blocks, closed_loop, scenario_params
-    from .dynamics import (ArmParams, coriolis_matrix, coriolis_vector,
-                           elbow_position, forward_dynamics, friction_torque, gravity_torque,
-                           inverse_dynamics, kinetic_energy, mass_matrix,
-                           nonlinear_torque, potential_energy, regressor, tool_jacobian,
-                           tool_position, total_energy)
-    from .errors import ParameterError, SimulationError
-    from .graph import diagram_dot
-    from .scenario import MATLAB_ODE23, Scenario
-    from .simulation import SimulationResult, simulate
-    from .sweeps import SweepResult, sweep
-    from .batch import simulate_batch
-    from .sampled import simulate_sampled
-except KeyboardInterrupt:
-    # A Ctrl-C while a command starts (python-control takes about a second
-    # to import): the commands promise one line and exit status 130.  From
-    # Python, the interrupt is the caller's.
-    _argv = list(getattr(_sys, "orig_argv", ()))
-    _module = _argv[_argv.index("-m") + 1] if "-m" in _argv[:-1] else ""
-    _script = _sys.argv[0].rsplit("/", 1)[-1] if _sys.argv and _sys.argv[0] else ""
-    _name = (f"python -m {_module}" if _module.startswith("twolink_ctl.")
-             else _script if _script.startswith("twolink-") else None)
-    if _name is None:
-        raise
-    print(f"{_name}: interrupted", file=_sys.stderr, flush=True)
-    # Nothing is written yet.  Not SystemExit: an interrupt that landed in
-    # code a C extension runs while it imports marks the interpreter as
-    # interrupted, and it would then end by SIGINT instead of with 130.
-    import os as _os
-    _os._exit(130)
+# A command's first second is this import (python-control, SciPy, NumPy):
+# a Ctrl-C in it must be one line and exit 130 too.  An exception will not
+# do: third-party imports swallow it (measured: a Ctrl-C 0.3 s in was lost
+# and the run went on), so a command process ends at the signal itself.
+# Importing the package from Python leaves Ctrl-C alone.
+interrupt_quietly_while_starting()
+
+from .laws import (LAWS, SIGNALS_A_LAW_READS, Gains, Law, Param, get_law, load_law,
+                   register_law)
+from .trajectories import (TRAJECTORIES, Circle, Quintic, Sinusoid,
+                           register_trajectory, trajectory_from_dict)
+from .blocks import arm_system, controller_system, integrator_system, trajectory_system
+from .diagram import blocks, closed_loop, scenario_params
+from .dynamics import (ArmParams, coriolis_matrix, coriolis_vector,
+                       elbow_position, forward_dynamics, friction_torque, gravity_torque,
+                       inverse_dynamics, kinetic_energy, mass_matrix,
+                       nonlinear_torque, potential_energy, regressor, tool_jacobian,
+                       tool_position, total_energy)
+from .errors import ParameterError, SimulationError
+from .graph import diagram_dot
+from .scenario import MATLAB_ODE23, Scenario
+from .simulation import SimulationResult, simulate
+from .sweeps import SweepResult, sweep
+from .batch import simulate_batch
+from .sampled import simulate_sampled
 
 __version__ = "0.2.0"
 

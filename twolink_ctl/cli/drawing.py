@@ -26,8 +26,8 @@ def draw_figures(law, result, out, options, names=None):
     result = common.with_law(law, result)
     writer = common.FileWriter()
     with _figures_for(options):
-        for suffix in (plotting.FIGURES if names is None else names):
-            figure = plotting.FIGURES[suffix]
+        for suffix in plotting.figures_of(result, names):
+            figure = plotting.figure_function(suffix)
             log = {"log": True} if suffix == "errors" and options.log_errors else {}
             _save_figure(writer, lambda figure=figure, log=log: figure(result, **log),
                          Path(out) / f"{result.law.name}_{suffix}.{options.format}", options)
@@ -73,6 +73,8 @@ def drawing_tasks(law, result, out, options, groups=1):
         from .. import plotting
 
         parts = plotting.figure_groups(groups) if groups > 1 else [None]
+        if groups > 1 and result.states:   # the controller's own states, with the first part
+            parts[0] = list(parts[0]) + ["states"]
         tasks += [(draw_figures, (law, result, out, options, part)) for part in parts]
     return tasks
 

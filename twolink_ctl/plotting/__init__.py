@@ -32,7 +32,8 @@ from .analysis import (FIGURE_NAMES, analysis_figure_groups, analysis_figure_nam
                        save_analysis_figures)
 from .animation import DEFAULT_FPS, MAX_FRAMES, GifWriter, arm_animation, save_arm_gif
 from .compare import comparison_errors_figure, run_labels, run_styles
-from .run import (FIGURES, angles_figure, error_norm, errors_figure, figure_groups,
+from .run import (FIGURES, OPTIONAL_FIGURES, angles_figure, error_norm, errors_figure,
+                  figure_function, figure_groups, figures_of,
                   nominal_torque, phase_figure, save_run_figures, summary_figure,
                   tool_desired_figure, tool_path_figure, torques_figure, velocities_figure)
 from .style import (DESIRED_STYLE, DPI, JOINT_STYLES, LAW_STYLES, PALETTE, TOOL_STYLE,
@@ -46,7 +47,8 @@ __all__ = [
     "comparison_errors_figure", "run_labels", "run_styles",
     "pole_map", "bode_figure", "nyquist_figure", "margins_figure", "ki_sweep_figure",
     "save_analysis_figures", "analysis_figure_names", "analysis_figure_groups",
-    "save_run_figures", "figure_groups", "save_figure",
+    "save_run_figures", "figure_groups", "figures_of", "figure_function",
+    "OPTIONAL_FIGURES", "save_figure",
     "arm_animation", "save_arm_gif", "GifWriter",
     "figure_title", "scenario_note", "law_style", "pyplot_figures",
     "nominal_torque", "error_norm",

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from ..dynamics import mass_matrix, nonlinear_torque
+from .states import has_law_states, law_states_figure
 from .style import (DESIRED_STYLE, JOINT_STYLES, TIME_LABEL, TOOL_STYLE, checked_figure_names,
                     end_time, figure_title, legend_outside, log_axis, new_figure, new_figure_3d,
                     save_figure, set_suptitle, sparse_ticks, styled)
@@ -52,7 +53,8 @@ from .style import (DESIRED_STYLE, JOINT_STYLES, TIME_LABEL, TOOL_STYLE, checked
 __all__ = [
     "FIGURES", "angles_figure", "velocities_figure", "phase_figure",
     "tool_desired_figure", "tool_path_figure", "torques_figure", "errors_figure",
-    "summary_figure", "save_run_figures", "nominal_torque", "error_norm",
+    "summary_figure", "save_run_figures", "figures_of", "figure_function",
+    "OPTIONAL_FIGURES", "nominal_torque", "error_norm",
     "spans_decades", "limit_active", "one_cycle", "figure_groups", "RELATIVE_COST",
 ]
 
@@ -185,10 +187,15 @@ def _draw_torques(ax, result):
     commanded = getattr(result, "tau_cmd", None)
     active = limit_active(result)
     tau_max = getattr(result.scenario, "tau_max", None)
+    # A digital controller's torque is held between its samples: steps.
+    period = getattr(result.scenario, "sample_period", None)
+    held = {} if period is None else {"drawstyle": "steps-post"}
     for joint in range(2):
         n = joint + 1
         label = rf"applied $\tau_{n}$" if tau_max is not None else rf"$\tau_{n}$"
-        _joint_line(ax, result.t, result.tau[joint], joint, label)
+        if period is not None:
+            label += f" (held, T = {period:g} s)"
+        _joint_line(ax, result.t, result.tau[joint], joint, label, **held)
     if tau_max is None:
         return
     limit = max(float(v) for v in tau_max)
@@ -524,6 +531,23 @@ FIGURES = {
     "summary": summary_figure,
 }
 
+#: Figures only some runs have: the controller's own states, for a law
+#: with states of its own.
+OPTIONAL_FIGURES = {"states": law_states_figure}
+
+
+def figures_of(result, names=None):
+    """The figures of `result` to draw: `names`, or every figure it has
+    (:data:`FIGURES`, and ``"states"`` for a law with states of its own)."""
+    if names is not None:
+        return list(names)
+    return list(FIGURES) + (["states"] if has_law_states(result) else [])
+
+
+def figure_function(name):
+    """The function that draws figure `name` (:data:`FIGURES`, :data:`OPTIONAL_FIGURES`)."""
+    return FIGURES.get(name) or OPTIONAL_FIGURES[name]
+
 
 #: What each figure costs to draw and write, relative to the joint angles
 #: (measured on this project's machine): for splitting them between workers.
@@ -588,11 +612,12 @@ def save_run_figures(result, out_dir, fmt="png", names=None, log_errors=None,
     ...     [p.name for p in save_run_figures(result, folder, names=["angles", "errors"])]
     ['ct_angles.png', 'ct_errors.png']
     """
-    names = checked_figure_names(FIGURES if names is None else names, FIGURES)
+    names = figures_of(result, None if names is None else
+                       checked_figure_names(names, {**FIGURES, **OPTIONAL_FIGURES}))
     written = []
     for name in names:
         fig = (FIGURES[name](result, log=log_errors) if name == "errors"
-               else FIGURES[name](result))
+               else figure_function(name)(result))
         path = Path(out_dir) / f"{result.law.name}_{name}.{fmt}"
         try:
             save_figure(fig, path, format=fmt)

@@ -140,7 +140,7 @@ def distinct_styles(laws):
     palette entry still free, so every curve of a figure can be told apart.
 
     >>> [s["color"] for s in distinct_styles(["pid", "pid", "ct"])]
-    ['#7b3294', '#8c510a', '#1f5fa8']
+    ['#7b3294', '#4d4d4d', '#1f5fa8']
     """
     names = [_law_name(law) for law in laws]
     wanted = [law_style(name) for name in names]
