@@ -150,6 +150,17 @@ def test_a_third_that_diverges_leaves_the_others_unchanged():
         assert np.max(np.abs(batch.member(i)["q"] - run.q)) < 1e-6
 
 
+def test_a_member_whose_error_grows_is_unstable_as_its_own_run():
+    if not hasattr(tc.simulation, "UNSTABLE_GROWTH"):
+        pytest.skip("runs are not classified 'unstable' in this version")
+    points, law = [{"ki": 1900.0}, {"ki": 2200.0}], tc.get_law("pid")
+    rows = simulate_batch(law, points, tc.Scenario(), rtol=1e-9, atol=1e-9).rows
+    for row, point in zip(rows, points):
+        alone = run_point(law, tc.Scenario(), point)
+        assert (row["status"], row["reason"]) == (alone["status"], alone["reason"])
+    assert [row["status"] for row in rows] == ["ok", "unstable"]
+
+
 def test_a_member_that_uses_up_its_budget_stops_alone():
     points = [{"max_steps": 2_000_000.0}, {"max_steps": 500.0}, {"max_steps": 2_000_000.0}]
     batch = integrate_batch("ct", points, SHORT)

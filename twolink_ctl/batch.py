@@ -1134,12 +1134,20 @@ def _run_chunk(law, scenario, points, options, analyze):
         return [{**point, "diverged": False, "status": "failed", "diverged_at": math.nan,
                  "nfev": 0, "wall_time": share, "reason": str(err)} for point in points]
     metrics = _metric_rows(batch)
+    try:    # a complete run whose error's envelope grows is "unstable", as alone
+        from .simulation import _growth
+    except ImportError:
+        _growth = None
     share = (time.perf_counter() - started) / len(points)
     rows = []
     for i, point in enumerate(points):
         row = dict(point)
         row.update(metrics[i])
         status = str(batch.status[i])
+        if status == STATUS_OK and _growth is not None:
+            growing = _growth(batch.t, batch.e[i], scenario.trajectory)
+            if growing is not None:
+                status, batch.reason[i] = "unstable", growing
         diverged = status == STATUS_DIVERGED
         row.update(diverged=diverged, status=status,
                    diverged_at=float(batch.stop_time[i]) if diverged else math.nan,
