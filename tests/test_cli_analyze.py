@@ -6,7 +6,8 @@ import sys
 
 import pytest
 
-from twolink_ctl import analysis, analyze
+from twolink_ctl import analysis
+from twolink_ctl.cli import analyze
 
 FAST = ["--times", "3", "--no-simulation-check"]
 

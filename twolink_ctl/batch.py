@@ -147,8 +147,8 @@ def member_tolerances(method, rtol, atol, members):
     --------
     >>> member_tolerances("DOP853", 1e-10, 1e-10, 100)
     (1e-10, 1e-10)
-    >>> member_tolerances("Radau", 1e-10, 1e-10, 100)
-    (1e-11, 1e-11)
+    >>> [float(f"{tol:.3g}") for tol in member_tolerances("Radau", 1e-10, 1e-10, 100)]
+    [1e-11, 1e-11]
     """
     if method in _EXPLICIT:
         return rtol, atol

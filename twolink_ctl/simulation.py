@@ -329,7 +329,7 @@ def classified(result):
     A loop past its stability limit may take longer than the run to cross
     a divergence bound; its error's envelope grows all the same.  The rule:
     over the last two cycles of a periodic reference (two quarters of the
-    run otherwise) the largest ``|e|`` grows by more than
+    run otherwise), within its second half, the largest ``|e|`` grows by more than
     :data:`UNSTABLE_GROWTH` and ends above :data:`UNSTABLE_FLOOR`.
     """
     if result.status != "ok":
@@ -684,15 +684,16 @@ def error_envelopes(t, e, trajectory):
 
     A window is one cycle of a periodic reference, so that a steady
     periodic error compares equal with itself, or a quarter of the run for
-    one that is not periodic.  None where the run is shorter than two
-    windows.  See :data:`UNSTABLE_GROWTH`.
+    one that is not periodic; both lie in the run's second half, past the
+    start's transient.  None where two windows do not fit there.  See
+    :data:`UNSTABLE_GROWTH`.
     """
     t = np.asarray(t, dtype=float)
     if len(t) < 4:
         return None
     span = t[-1] - t[0]
     window = getattr(trajectory, "cycle_time", None) or span / 4.0
-    if 2.0 * window > span * (1.0 + 1e-9):
+    if 2.0 * window > span / 2.0 * (1.0 + 1e-9):
         return None
     last = t >= t[-1] - window
     before = (t >= t[-1] - 2.0 * window) & ~last
