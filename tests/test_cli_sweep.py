@@ -220,14 +220,14 @@ def _workers_of(pid):
 
 
 def _stop_under_way(tmp_path, signum, group):
-    """Start a sweep in 2 worker processes, send `signum` once they run.
+    """Start a sweep in 2 worker processes (one run a point), send `signum` once they run.
 
     `group`: to the whole process group (a Ctrl-C on a terminal), else to
     the command's process alone (``kill``).  Returns the return code,
     stderr and the worker processes seen before the signal.
     """
     command = [sys.executable, "-m", "twolink_ctl.sweep", "--law", "pid",
-               "--ki", "0:1900:20", "--jobs", "2", "--out", "res"]
+               "--ki", "0:1900:20", "--no-batch", "--jobs", "2", "--out", "res"]
     process = subprocess.Popen(command, cwd=tmp_path, env=_environment(),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                start_new_session=True)

@@ -1430,15 +1430,12 @@ def sweep_batch(law, grid, scenario=None, n_jobs=1, backend=None, analyze=False,
     """
     from .sweeps import _checked_grid, sweep_points
 
-    import inspect
-
     law = get_law(law)
     scenario = Scenario() if scenario is None else scenario
     # A sweep's checks of the grid, a law's own parameters among them.
-    by_law = {"law": law} if "law" in inspect.signature(sweep_points).parameters else {}
-    parameters, points = sweep_points(grid, scenario, **by_law)
+    parameters, points = sweep_points(grid, scenario, law)
     result = simulate_batch(law, points, scenario, chunk=chunk, n_jobs=n_jobs,
                             backend=backend, analyze=analyze, progress=progress)
     return dataclasses.replace(
         result, parameters=parameters,
-        grid=_checked_grid(grid, **by_law) if hasattr(grid, "items") else None)
+        grid=_checked_grid(grid, law) if hasattr(grid, "items") else None)

@@ -88,7 +88,7 @@ MAX_POINTS = 100_000
 #: (:class:`~twolink_ctl.forked.ForkedBackend`), joblib's own process,
 #: thread and in-process backends, and Dask's (a running
 #: ``distributed.Client``).
-BACKENDS = ("fork", "loky", "threading", "sequential", "dask")
+BACKENDS = ("fork", "loky", "threading", "sequential", "dask", "batch")
 
 
 #: Relative width of the final bracket of ``ki_limit``: six digits are
@@ -472,7 +472,7 @@ def _check_dask_client():
 # -- the sweep ---------------------------------------------------------------
 
 def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
-          progress=None):
+          progress=None, batch=None):
     """Simulate `law` at every point of `grid`, in parallel.
 
     Parameters
@@ -497,19 +497,27 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
     n_jobs : int
         Worker processes, joblib's convention: -1 one per CPU (or, on Dask,
         every worker), 1 in this process.
-    backend : {None, "fork", "loky", "threading", "sequential", "dask"}
+    backend : {None, "fork", "loky", "threading", "sequential", "dask", "batch"}
         None: processes, or what a surrounding ``joblib.parallel_config``
         sets.  The processes are forked from this one where that is safe
         (``"fork"``: on Linux, with no other thread running; see
         :mod:`twolink_ctl.forked`), so that they start at once; else they
         are joblib's default, loky's, which start as new interpreters.
         ``"dask"``: the workers of the running ``distributed.Client``.
-        :attr:`SweepResult.backend` says which one ran.
+        ``"batch"``: as ``batch=True``.  :attr:`SweepResult.backend` says
+        which one ran.
     analyze : bool
         Also linearise each point at rest: ``max_real_part``,
         ``min_damping`` and, with integral action, ``ki_limit``.
     progress : callable, optional
         ``progress(done, total)``, called after each point arrives.
+    batch : bool or None
+        Integrate the points together, as one ensemble
+        (:func:`~twolink_ctl.simulate_batch`: every row within 1e-8 rad of
+        its own run, 30 to 80 times faster for a thousand points).  None
+        (default): where that pays, 20 points or more of numbers a member
+        may set and a law that takes rows of members; False: one run per
+        point, each with its own solver steps.
 
     Returns
     -------
@@ -547,6 +555,12 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
                              f"{type(progress).__name__}", field="progress", value=progress)
     parameters, points = sweep_points(grid, scenario, law)  # bad values fail here, first
     n_jobs = min(n_jobs, len(points)) if n_jobs > 0 else n_jobs
+    if backend == "batch":
+        batch, backend = True, None
+    from .batch import can_batch, sweep_batch
+    if batch or (batch is None and can_batch(law, parameters, scenario, len(points))):
+        return sweep_batch(law, grid, scenario, n_jobs=n_jobs, backend=backend,
+                           analyze=analyze, progress=progress)
     context, used = _backend(backend, n_jobs)
     if used == "fork" and n_jobs < 0:   # never more workers than points
         n_jobs = min(joblib.cpu_count() + 1 + n_jobs, len(points))

@@ -279,6 +279,11 @@ def build_parser(prog=None):
     own(runs, "--analyze", action="store_true",
         help="also linearise each point at rest: the worst real part of the "
              "poles, the smallest damping, and the Ki limit")
+    own(runs, "--batch", action=argparse.BooleanOptionalAction, default=True,
+        help="integrate the points together, each to its own tolerance (default, where "
+             "the law takes rows of members and there are 20 points or more: 30 to 80 "
+             "times faster for a thousand); --no-batch: one run per point, with its "
+             "own solver steps")
     own(runs, "--jobs", "-j", type=common.bounded_whole_argument(1, 1024), metavar="N",
         help="points run at the same time, in N processes (default: one per CPU; "
              "1: one after another; with --dask: every worker)")
@@ -499,7 +504,8 @@ def _sweep(console, law, grid, scenario, args, jobs, client):
         with stops_at_once():   # this process only waits: a signal may raise at once
             result = sweeps.sweep(law, grid, scenario, n_jobs=jobs,
                                   backend="dask" if client is not None else None,
-                                  analyze=args.analyze, progress=progress)
+                                  analyze=args.analyze, progress=progress,
+                                  batch=None if args.batch else False)
     finally:
         console.progress.clear()
     if result.backend == "loky":   # joblib keeps loky's workers for the next sweep
