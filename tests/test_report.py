@@ -40,7 +40,6 @@ def test_poles_are_grouped_into_pairs_and_repeats():
 def test_the_old_names_still_import_from_analysis():
     assert analysis.format_number is report.format_number
     assert analysis.format_poles is report.format_poles
-    assert analysis.markdown_report is report.markdown_report
 
 
 def test_tables_in_both_flavours():

@@ -96,15 +96,6 @@ __all__ = [
     "SampledLinearizer", "linearize_sampled", "sample_period_limits", "t_max_closed_form",
     "t_max_linearized", "t_max_simulated",
     # Kept here while callers move to twolink_ctl.report:
-    "markdown_report", "format_number", "format_poles",
+    "format_number", "format_poles",
 ]
 
-
-def __getattr__(name):
-    # twolink_ctl.report.markdown reads this package, so its markdown_report
-    # is handed out on first use rather than imported while this loads.
-    if name == "markdown_report":
-        from ..report.markdown import markdown_report
-
-        return markdown_report
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
