@@ -209,6 +209,11 @@ def test_a_law_whose_functions_fail_gives_a_simulation_error():
                    derivative=lambda s, x, m, g: {"z": [1.0]})
     with pytest.raises(tc.ParameterError, match="derivative.. must return 2 numbers"):
         tc.simulate(wrong, tf=0.1, samples=3)
+    def exits(signals, model, gains):
+        sys.exit(0)
+
+    with pytest.raises(tc.SimulationError, match="SystemExit: 0"):
+        tc.simulate(tc.Law("exits", exits, ("q",)), tf=0.1, samples=3)
     complex_torque = tc.Law("complex", lambda s, m, g: np.array([1j, 0.0]), ("q",))
     with pytest.raises(tc.ParameterError, match="real numbers"):
         tc.simulate(complex_torque, tf=0.1, samples=3)

@@ -400,7 +400,7 @@ def _integrate(compiled, law, scenario, timepts, x0, counter, events):
             raise SimulationError(
                 f"law {law.name}: "
                 + _failure(compiled.system, scenario, x0, kwargs, err)) from None
-        except Exception as err:  # a law's own code: a KeyError, a TypeError, ...
+        except (Exception, SystemExit) as err:  # a law's own code: a KeyError, sys.exit(), ...
             raise SimulationError(f"law {law.name}: {_where(err)}") from None
 
 
