@@ -299,3 +299,24 @@ def test_linearised_along_the_reference_and_with_the_adaptive_laws_estimates():
     assert adaptive.at(1e-3).stable
     # Horizontal, gravity shows both masses: every pole inside the circle.
     assert SampledLinearizer(ADAPTIVE, scenario).at(1e-3).magnitudes[0] < 1.0 - 1e-4
+
+
+def test_analyze_reports_the_digital_loop_and_its_largest_period(tmp_path):
+    """``analyze --sample-period``: the discrete poles at rest and T_max, closed
+    form (min(2 Kv/Kp, 2/Kv) = 0.1 s at Lewis's gains) beside the linearisation."""
+    import json
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "twolink_ctl.analyze", "--law", "ct",
+                           "--sample-period", "0.02", "--times", "3", "--no-plots",
+                           "--no-simulation-check", "--out", str(tmp_path)],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "law ct, digital (T = 0.02 s, delay 0)" in done.stdout
+    record = json.loads((tmp_path / "run.json").read_text())["analysis"]["digital"]["ct"]
+    assert record["stable"] and max(record["pole_magnitudes"]) < 1
+    limits = record["largest_stable_period"]
+    assert limits["closed_form"] == pytest.approx(0.1, rel=1e-12)
+    assert limits["linearized"] == pytest.approx(0.1, rel=1e-6)
+    assert limits["simulated"] is None

@@ -243,12 +243,13 @@ def run_command(args, parser, argv):
     scenario, laws, notes, at = _check_before_writing(args)
     for note in notes:
         console.warn(note)
-    verdicts = {}
+    verdicts, digital = {}, {}
 
     def details(names, status):
-        return {"analysis": {"times": args.times, "at": [list(q) for q in at],
-                             "simulation_check": bool(args.simulation_check),
-                             "verdicts": verdicts, "files": names}}
+        found = {"times": args.times, "at": [list(q) for q in at],
+                 "simulation_check": bool(args.simulation_check),
+                 "verdicts": verdicts, "files": names}
+        return {"analysis": found | ({"digital": digital} if digital else {})}
 
     with common.OutputRun(args.out, scenario, common.law_specs(laws),
                           common.command_line(parser, argv), details) as out:
@@ -299,12 +300,35 @@ def run_command(args, parser, argv):
                     law_notes, writers = law_notes + check_notes, [writer, *writers]
                 _report_law(console, out, law, result, error, law_notes, writers, verdicts)
         console.progress.clear()
+        if scenario.sample_period is not None:
+            for law in laws:
+                digital[law.name] = _digital_report(console, law,
+                                                    common.scenario_for(law, scenario),
+                                                    args.simulation_check)
         problems = len(out.writer.problems)
         status = out.finish()
         for problem in out.writer.problems[problems:]:
             console.error(problem)
     console.wrote(len(out.writer.written), out.path, time.perf_counter() - started)
     return common.exit_status(status)
+
+
+def _digital_report(console, law, scenario, simulate):
+    """The sampled loop at rest and the largest stable period, printed; its record."""
+    from ..analysis.sampling import linearize_sampled, sample_period_limits
+
+    period, delay = scenario.sample_period, scenario.compute_delay
+    linear = linearize_sampled(law, scenario, period, delay)
+    limits = sample_period_limits(law, scenario, delay, simulate=simulate)
+    shown = ", ".join(f"{how.replace('_', ' ')} {report.format_number(value)} s"
+                      for how, value in limits.items() if value is not None)
+    largest = report.format_number(linear.magnitudes[0])
+    console.say(f"law {law.name}, digital (T = {report.format_number(period)} s, delay "
+                f"{delay}): discrete poles at rest up to |z| = {largest} "
+                f"({'stable' if linear.stable else 'UNSTABLE'}); largest stable T: {shown}")
+    return {"sample_period": period, "compute_delay": delay, "stable": linear.stable,
+            "pole_magnitudes": [float(m) for m in linear.magnitudes],
+            "largest_stable_period": limits}
 
 
 def _report_law(console, out, law, result, error, notes, writers, verdicts):
