@@ -124,8 +124,10 @@ def test_a_discrete_time_diagram_is_left_to_python_control():
 @pytest.mark.parametrize("law", list(tc.LAWS))
 def test_every_law_with_params_changing_a_gain_and_an_arm_parameter(law, rng):
     system = tc.closed_loop(law)
-    # The real arm's m2 changes, the controller's model keeps its own.
-    changes = ({"kp": 49.0, "kv": 11.0}, {"m2": 1.7, "model_m2": 1.0})
+    # The real arm's m2 changes, the controller's model keeps its own.  The
+    # adaptive law's gains are its own parameters (kd, lam), not Kp, Kv.
+    gains = {"kd": 40.0, "lam": 3.0} if law == "adaptive" else {"kp": 49.0, "kv": 11.0}
+    changes = (gains, {"m2": 1.7, "model_m2": 1.0})
     for params in changes + ({**changes[0], **changes[1]},):
         assert_same_evaluation(system, rng, params)
     compiled = compile_system(system)

@@ -223,6 +223,10 @@ class Law:
     blocks : callable, optional
         ``blocks(scenario) -> list of IO systems`` the law brings (a filter,
         an observer), wired by signal name like every other block.
+    gains_used : tuple of str, optional
+        Which of ``kp, kv, ki`` the law reads, for a law whose gains are its
+        own parameters (``()`` for the adaptive law); by default ``kp, kv``
+        and, with integral action, ``ki``.
 
     Examples
     --------
@@ -245,6 +249,7 @@ class Law:
     initial: object = None
     derivative: object = None
     blocks: object = None
+    gains_used: tuple | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not _PLAIN_NAME.match(self.name):
@@ -278,6 +283,12 @@ class Law:
         object.__setattr__(self, "title", self.title or self.name)
         object.__setattr__(self, "params", _declared_params(self.name, self.params))
         object.__setattr__(self, "states", _declared_states(self.name, self.states))
+        if self.gains_used is not None:
+            used = tuple(self.gains_used)
+            if not set(used) <= {"kp", "kv", "ki"}:
+                raise ParameterError(f"law {self.name}: gains_used names gains among kp, "
+                                     f"kv and ki, got {used}", field="law.gains_used")
+            object.__setattr__(self, "gains_used", used)
         for role in ("initial", "derivative", "blocks"):
             function = getattr(self, role)
             if function is not None and not callable(function):
@@ -294,7 +305,10 @@ class Law:
 
     @property
     def gain_names(self):
-        """The gains the law uses: ``("kp", "kv")``, plus ``"ki"`` with integral action."""
+        """The scenario's gains the law uses: `gains` if given, else ``("kp", "kv")``,
+        plus ``"ki"`` with integral action."""
+        if self.gains_used is not None:
+            return self.gains_used
         return ("kp", "kv", "ki") if self.integral_action else ("kp", "kv")
 
     @property

@@ -220,7 +220,7 @@ ADAPTIVE = Law(
     "adaptive", adaptive_torque, ("q", "dq", "dq_d", "ddq_d", "e", "de"),
     title="adaptive computed torque (Slotine-Li)",
     formula="tau = Y(q,dq,v,a) theta_hat + kd s, d theta_hat/dt = gamma Y^T s",
-    params={"lam": LAM, "kd": KD, "gamma": GAMMA},
+    params={"lam": LAM, "kd": KD, "gamma": GAMMA}, gains_used=(),
     states={"theta_hat": 2}, initial=adaptive_initial, derivative=adaptive_derivative)
 
 #: Both laws, to be registered in :data:`~twolink_ctl.LAWS`.

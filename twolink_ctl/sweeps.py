@@ -64,6 +64,7 @@ import numpy as np
 
 from .errors import ParameterError, SimulationError, first_line
 from . import parameters
+from .parameters import parameter_table as parameters_table
 from .laws import get_law
 from .scenario import Scenario
 from .sweep_result import SweepResult
@@ -619,10 +620,12 @@ def _check_gains_read(law, parameters):
     gains = ("kp", "kv", "ki")
     unread = [name for name in parameters if name in gains and name not in law.gain_names]
     if unread:
-        raise ParameterError(f"law {law.name} does not use {', '.join(unread)} (it uses "
-                             f"{', '.join(law.gain_names)}): sweeping it changes nothing",
+        used = ", ".join(law.gain_names) or "none of them"
+        sweepable = [p.name for p in parameters_table(law).values() if p.sweepable]
+        raise ParameterError(f"law {law.name} does not use {', '.join(unread)} (of kp, kv, "
+                             f"ki it uses {used}): sweeping it changes nothing",
                              field="grid", value=unread[0],
-                             allowed=", ".join(name for name in SWEEPABLE
+                             allowed=", ".join(name for name in sweepable
                                                if name not in gains or name in law.gain_names))
 
 
