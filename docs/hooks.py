@@ -1,11 +1,10 @@
 """MkDocs hooks: generated figures and numbers, then math typeset at build time.
 
 - ``on_pre_build``: ``docs/build_figures.py`` makes the figures and outputs
-  and ``generated/numbers.json``.  Measured on a two-core machine whose
-  cores other jobs shared (load average 5 to 11): 8.2, 8.5 and 12.7
-  minutes in three builds, all but a few seconds of it the lessons'
-  simulations, the robustness study's (about 1,300 runs) longest; a whole
-  ``mkdocs build`` took 9.2 minutes, the pages alone 15 s
+  and ``generated/numbers.json``.  Measured on 2026-12-21 on a two-core
+  machine (load average 0.6 to 2.5): 120 s, nearly all of it the lessons'
+  simulations, the robustness study's 1,000-arm batches among them; a
+  whole ``mkdocs build --strict`` took 2 min 15 s, the pages alone 15 s
   (``TWOLINK_DOCS_REUSE=1``).
   ``mkdocs serve`` does it once when it starts, not on every reload; while
   editing the pages only, ``TWOLINK_DOCS_REUSE=1 mkdocs serve`` keeps an
