@@ -171,7 +171,9 @@ def test_2_a_law_that_ends_its_worker_is_one_line_and_exit_1(tmp_path, ending):
     status, _, stderr = finished(process)
     assert status == 1
     assert len(stderr.splitlines()) == 1, stderr
-    assert "worker process" in stderr
+    # sys.exit() is the law's failure, named with its line; os._exit() takes
+    # the worker with it.
+    assert ("SystemExit: 3" if ending.startswith("sys") else "worker process") in stderr
     assert group(process.pid) == []
     no_debris(tmp_path / "r")
     assert record(tmp_path / "r")["status"] == "failed"
@@ -447,7 +449,8 @@ def test_19_sweeping_a_gain_the_law_does_not_use_is_refused(tmp_path):
     status, _, stderr = run_here("sweep", "--law", "ct", "--ki", "0,1000", *QUICK,
                                  "--out", tmp_path / "r")
     assert status == 2
-    assert "law ct does not use ki (it uses kp, kv): sweeping it changes nothing" in stderr
+    assert "law ct does not use ki (of kp, kv, ki it uses kp, kv): sweeping it changes " \
+        "nothing" in stderr
     with pytest.raises(tc.ParameterError, match="law pd does not use ki"):
         tc.sweep("pd", {"ki": [0, 1]})
 

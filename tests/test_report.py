@@ -85,7 +85,9 @@ def test_terminal_report_prints_only_the_gains_a_law_uses(results):
     for law, result in results.items():
         first = report.terminal_report(result).splitlines()[0]
         assert ("Ki = 500" in first) == tc.LAWS[law].integral_action, first
-        assert "Kp = 100, Kv = 20" in first
+        assert ("Kp = 100, Kv = 20" in first) == ("kp" in tc.LAWS[law].gain_names), first
+        for name, param in tc.LAWS[law].params.items():   # and the law's own
+            assert f"{name} = {param.default:g}" in first, first
 
 
 def test_terminal_report_of_pid(results):

@@ -207,14 +207,18 @@ _GAIN_SYMBOLS = {"kp": "Kp", "kv": "Kv", "ki": "Ki"}
 
 
 def gains_text(law, scenario, units=None):
-    """The gains `law` uses, e.g. ``"Kp = 100, Kv = 20"`` (no Ki for a law without one).
+    """The gains `law` uses, e.g. ``"Kp = 100, Kv = 20"`` (no Ki for a law without one),
+    then its own parameters (``"lam = 5"``).
 
     `units` maps a gain name to its unit, shown after the value.
     """
     units = units or {}
-    return ", ".join(f"{_GAIN_SYMBOLS[name]} = {format_number(getattr(scenario, name))}"
+    own = {name: value for name, value in scenario.law_params.items() if name in law.params}
+    values = {**{name: getattr(scenario, name) for name in law.gain_names},
+              **law.param_values(own)}
+    return ", ".join(f"{_GAIN_SYMBOLS.get(name, name)} = {format_number(value)}"
                      + (f" {units[name]}" if units.get(name) else "")
-                     for name in law.gain_names)
+                     for name, value in values.items())
 
 
 def gain_margin_text(margins, value=None):
