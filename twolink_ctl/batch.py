@@ -111,6 +111,7 @@ from .scenario import GAIN_RANGES, Scenario
 from .simulation import (DIVERGENCE_ERROR_GROWTH, DIVERGENCE_LIMIT, PROGRESS_INTERVAL,
                          STOPPED_REASON)
 from .sweep_result import SweepResult
+from .sweeps import shipped_law
 from .trajectories import reference_entries
 from .validation import finite_number, suggest
 
@@ -1165,27 +1166,6 @@ def _run_chunk(law, scenario, points, options, analyze):
 
 # -- workers ----------------------------------------------------------------------------
 
-def _shipped(law):
-    """`law` as bytes for a worker: by value where its module is not importable there
-    (a law of a script or a file), by reference otherwise."""
-    import importlib.machinery
-    import sys
-
-    import cloudpickle
-
-    module = sys.modules.get(getattr(law.torque, "__module__", None) or "")
-    by_value = module is not None and module.__name__ != "__main__" and \
-        "." not in module.__name__ and \
-        importlib.machinery.PathFinder.find_spec(module.__name__) is None
-    if by_value:
-        cloudpickle.register_pickle_by_value(module)
-    try:
-        return cloudpickle.dumps(law)
-    finally:
-        if by_value:
-            cloudpickle.unregister_pickle_by_value(module)
-
-
 def _run_shipped_chunk(shipped, scenario, points, options, analyze):
     import cloudpickle
 
@@ -1230,7 +1210,7 @@ def _in_workers(tasks, n_jobs, backend):
     with context:
         outputs = joblib.Parallel(n_jobs=n_jobs, return_as="generator")(
             joblib.delayed(_run_shipped_chunk)(
-                shipped.setdefault(id(law), _shipped(law)), scenario, points, options, False)
+                shipped.setdefault(id(law), shipped_law(law)), scenario, points, options, False)
             for law, scenario, points, options in tasks)
         try:
             yield from outputs

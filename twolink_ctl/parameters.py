@@ -127,10 +127,10 @@ def _arm_parameters():
 
 #: Every scenario number, by name.
 PARAMETERS = {p.name: p for p in (
-    Parameter("kp", "gains.kp", "Kp", "1/s^2", 1e-6, 1e8, "proportional gain Kp, > 0 (for pd in N m/rad)",
-              "--kp", sweepable=True),
-    Parameter("kv", "gains.kv", "Kv", "1/s", 1e-6, 1e5, "derivative gain Kv, > 0 (for pd in N m s/rad)",
-              "--kv", sweepable=True),
+    Parameter("kp", "gains.kp", "Kp", "1/s^2", 1e-6, 1e8,
+              "proportional gain Kp, > 0 (for pd in N m/rad)", "--kp", sweepable=True),
+    Parameter("kv", "gains.kv", "Kv", "1/s", 1e-6, 1e5,
+              "derivative gain Kv, > 0 (for pd in N m s/rad)", "--kv", sweepable=True),
     Parameter("ki", "gains.ki", "Ki", "1/s^3", 0.0, 1e10,
               "integral gain Ki, >= 0, for laws with integral action (stable iff "
               "Ki < Kp*Kv)", "--ki", sweepable=True),

@@ -710,9 +710,9 @@ def _growth(t, e, trajectory):
         return None
     before, last = envelopes
     if last > UNSTABLE_FLOOR and last > (1.0 + UNSTABLE_GROWTH) * before:
+        windows = "cycles" if getattr(trajectory, "cycle_time", None) else "quarters"
         return (f"the tracking error's envelope grows ({before:.3g} to {last:.3g} rad over "
-                f"the last two {'cycles' if getattr(trajectory, 'cycle_time', None) else 'quarters'}"
-                " of the run): the loop is unstable")
+                f"the last two {windows} of the run): the loop is unstable")
     return None
 
 

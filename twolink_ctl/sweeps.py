@@ -317,7 +317,7 @@ def run_point(law, scenario, point, analyze=False, token=None):
 
 # -- shipping a law to the workers ------------------------------------------------
 
-def _shipped(law):
+def shipped_law(law):
     """`law` pickled by value with cloudpickle, for workers that cannot import it.
 
     A law loaded from a file (``FILE.py:NAME``) or defined in a script lives
@@ -346,7 +346,7 @@ _SHIPPED = {}
 
 
 def run_shipped_point(shipped, scenario, point, analyze, token):
-    """:func:`run_point` of a law :func:`_shipped` by value (unpickled once per sweep)."""
+    """:func:`run_point` of a law :func:`shipped_law` by value (unpickled once per sweep)."""
     import cloudpickle
 
     if token not in _SHIPPED:
@@ -567,7 +567,7 @@ def sweep(law, grid, scenario=None, n_jobs=-1, backend=None, analyze=False,
         n_jobs = min(joblib.cpu_count() + 1 + n_jobs, len(points))
     token = uuid.uuid4().hex
     if used in ("loky", "dask"):
-        shipped = _shipped(law)
+        shipped = shipped_law(law)
         tasks = (joblib.delayed(run_shipped_point)(shipped, scenario, point, analyze, token)
                  for point in points)
     else:
