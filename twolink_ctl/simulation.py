@@ -451,14 +451,23 @@ def initial_state(system, scenario, law=None):
     """
     x0 = np.zeros(system.nstates)
     x0[_arm_rows(system)] = scenario.x0
-    if law is None or law.initial is None:
-        return x0
-    model = scenario.controller_model
+    if law is not None:
+        for rows, values in placed_law_state(law, scenario, initial_signals(scenario),
+                                             system.state_labels):
+            x0[rows] = values
+    return x0
+
+
+def placed_law_state(law, scenario, signals, labels):
+    """``[(rows, values)]``: where a law's ``initial`` puts its own states
+    (``controller_NAME[i]``) and its blocks' (``BLOCK_...``) among `labels`,
+    for `signals` (``{name: 2-vector}``, :func:`law_signals`)."""
+    if law.initial is None:
+        return []
     gains = law.gains(scenario.kp, scenario.kv, scenario.ki, scenario.law_params)
-    signals = initial_signals(scenario)
-    values = initial_law_state(law, model, gains,
+    values = initial_law_state(law, scenario.controller_model, gains,
                                {name: signals[name] for name in law.reads if name in signals})
-    labels = system.state_labels
+    placed = []
     for name, value in values.items():
         prefix = f"controller_{name}[" if name in law.states else f"{name}_"
         rows = [i for i, label in enumerate(labels) if label.startswith(prefix)]
@@ -466,18 +475,22 @@ def initial_state(system, scenario, law=None):
             raise ParameterError(f"law {law.name}: initial() gives {np.size(value)} values "
                                  f"for {name!r}, which has {len(rows)} states",
                                  field="law.initial", value=name)
-        x0[rows] = np.reshape(value, -1)
-    return x0
+        placed.append((rows, np.reshape(value, -1)))
+    return placed
+
+
+def law_signals(q, dq, q_d, dq_d, ddq_d, eps=(0.0, 0.0)):
+    """``{name: 2-vector}`` of every signal a law may read, the errors included."""
+    q, dq, q_d, dq_d, ddq_d, eps = (np.asarray(v, dtype=float)
+                                    for v in (q, dq, q_d, dq_d, ddq_d, eps))
+    return {"q": q, "dq": dq, "q_d": q_d, "dq_d": dq_d, "ddq_d": ddq_d,
+            "e": q_d - q, "de": dq_d - dq, "eps": eps}
 
 
 def initial_signals(scenario):
-    """The signals at t = 0, ``{name: 2-vector}``: the arm's state, the
-    reference and the errors; the integral of the error is zero."""
-    q_d, dq_d, ddq_d = (np.asarray(v, dtype=float) for v in scenario.trajectory.desired(0.0))
-    x0 = np.asarray(scenario.x0, dtype=float)
-    q, dq = x0[:2], x0[2:]
-    return {"q": q, "dq": dq, "q_d": q_d, "dq_d": dq_d, "ddq_d": ddq_d,
-            "e": q_d - q, "de": dq_d - dq, "eps": np.zeros(2)}
+    """The signals at t = 0: the arm's state, the reference and the errors;
+    the integral of the error is zero."""
+    return law_signals(scenario.x0[:2], scenario.x0[2:], *scenario.trajectory.desired(0.0))
 
 
 def _failure(system, scenario, x0, kwargs, err):

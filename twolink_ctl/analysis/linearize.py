@@ -19,8 +19,9 @@ import numpy as np
 from ..compiled import compile_system
 from ..diagram import blocks, closed_loop, scenario_params, unread_outputs
 from ..errors import ParameterError
-from ..laws import get_law, initial_law_state
+from ..laws import get_law
 from ..scenario import Scenario
+from ..simulation import law_signals, placed_law_state
 from ..signals import JOINTS, indexed
 from ..validation import finite_vector, positive_number
 from .points import REST_CONFIGURATION, HeldReference, LinearizationPoint, angles_text
@@ -169,10 +170,9 @@ class _Layout:
         x0[self.q], x0[self.dq] = point.q, point.dq
         if self.eps is not None:
             x0[self.eps] = point.eps
-        for name, value in ({} if self.own_state is None else self.own_state(point)).items():
-            rows = [i for i, label in enumerate(self.states)
-                    if label.startswith((f"controller_{name}[", f"{name}_"))]
-            x0[rows] = np.reshape(value, -1)
+        for rows, values in ([] if self.own_state is None
+                             else self.own_state(point, self.states)):
+            x0[rows] = values
         for where, name in self.reference:
             if where is not None:
                 u0[where] = getattr(point, name)
@@ -184,15 +184,6 @@ class _Layout:
         return LinearizationPoint(q=x[self.q], dq=x[self.dq], ddq_d=template.ddq_d,
                                   t=template.t, q_d=template.q_d, dq_d=template.dq_d,
                                   eps=eps)
-
-
-def point_signals(point):
-    """The signals at `point`, ``{name: 2-vector}``, as a law reads them."""
-    signals = {name: np.asarray(getattr(point, name), dtype=float)
-               for name in ("q", "dq", "q_d", "dq_d", "ddq_d", "eps")}
-    signals["e"] = signals["q_d"] - signals["q"]
-    signals["de"] = signals["dq_d"] - signals["dq"]
-    return signals
 
 
 class _Evaluated:
@@ -265,19 +256,15 @@ class Linearizer:
 
     def _diagram(self, kind):
         if kind not in self._evaluated:
-            own = self.own_state if self.law.initial is not None else None
             self._evaluated[kind] = _Evaluated(self._BUILDERS[kind](self.law, self.scenario),
-                                               own)
+                                               self.own_state)
         return self._evaluated[kind]
 
-    def own_state(self, point):
-        """``{name: values}``: the law's own states (and its blocks') at `point`,
-        where the law's ``initial`` puts them for the point's signals."""
-        scenario, law = self.scenario, self.law
-        gains = law.gains(scenario.kp, scenario.kv, scenario.ki, scenario.law_params)
-        signals = point_signals(point)
-        return initial_law_state(law, scenario.controller_model, gains,
-                                 {name: signals[name] for name in law.reads if name in signals})
+    def own_state(self, point, labels):
+        """``[(rows, values)]``: the law's own states (and its blocks') at `point`
+        among `labels`, where the law's ``initial`` puts them for the point's signals."""
+        signals = law_signals(point.q, point.dq, point.q_d, point.dq_d, point.ddq_d, point.eps)
+        return placed_law_state(self.law, self.scenario, signals, labels)
 
     @property
     def closed_loop(self):

@@ -274,11 +274,8 @@ class SampledLinearizer:
         for j, label in enumerate(labels):
             if label.startswith("integrator_eps["):
                 x[j] = self.point.eps[int(label[-2])]
-        if self.law.initial is not None:
-            for name, values in linearizer.own_state(self.point).items():
-                rows = [j for j, label in enumerate(labels)
-                        if label.startswith((f"controller_{name}[", f"{name}_"))]
-                x[rows] = np.reshape(values, -1)
+        for rows, values in linearizer.own_state(self.point, labels):
+            x[rows] = values
         return x
 
     def matrix(self, sample_period, compute_delay=0):
