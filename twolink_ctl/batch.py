@@ -104,7 +104,7 @@ import scipy.sparse
 
 from .compiled import compile_system
 from .diagram import closed_loop
-from .dynamics import ARM_RANGES, ArmParams, forward_dynamics_entries
+from .dynamics import ARM_RANGES, ArmParams, arm_constants, forward_dynamics_entries
 from .errors import ParameterError, SimulationError
 from .laws import LAWS, Gains, get_law
 from .scenario import GAIN_RANGES, Scenario
@@ -307,165 +307,120 @@ def _entry(value, i):
 def _arm_rows(values, viscous, coulomb):
     rows = {name: _column(column) for name, column in values.items()}
     tip = rows["m2"] + rows["payload"]
-    return _Rows(**rows, tip_mass=tip, viscous=tuple(viscous), coulomb=tuple(coulomb),
+    constants = arm_constants(rows["m1"], tip, rows["a1"], rows["a2"], rows["g"])
+    return _Rows(**rows, tip_mass=tip, constants=constants,
+                 viscous=tuple(viscous), coulomb=tuple(coulomb),
                  has_friction=bool(any(viscous) or any(coulomb)))
 
 
 # -- the batched blocks ------------------------------------------------------------
 
-def _base(label):
-    return label.rpartition("[")[0] or label
-
-
-def _combine(terms):
-    """``sum(gain * value)`` with the few operations a +-1 gain needs."""
-    result = None
-    for gain, value in terms:
-        if result is None:
-            result = value if gain == 1.0 else -value if gain == -1.0 else gain * value
-        elif gain == 1.0:
-            result = result + value
-        elif gain == -1.0:
-            result = result - value
-        else:
-            result = result + gain * value
-    return 0.0 if result is None else result
-
-
 class _Plan:
-    """The diagram's blocks for a batch, in the compiled execution order."""
+    """A batch's diagram: its compiled evaluation on rows of members.
 
-    def __init__(self, law, scenario, members, trajectories, group):
-        single = compile_system(closed_loop(law, scenario))
-        if not single.order:
+    :meth:`~twolink_ctl.compiled.CompiledSystem.rows_evaluation` writes the
+    diagram's right-hand side once, blocks in execution order and linear
+    blocks folded, as for one run; each block is given here its function
+    on rows and the members' numbers (:meth:`_function_of`).
+    """
+
+    def __init__(self, law, scenario, members, trajectories, group, per_member_law=False,
+                 compiled=None):
+        compiled = compile_system(closed_loop(law, scenario)) if compiled is None else compiled
+        if not compiled.order:
             raise ParameterError(f"law {law.name}: its diagram cannot be ordered "
-                                 f"({single.fallback_reason}), so it has no batched "
+                                 f"({compiled.fallback_reason}), so it has no batched "
                                  "evaluation", field="law", value=law.name)
-        system = single.system
-        self.law, self.members, self.n = law, members, members.n
+        system = compiled.system
+        self.compiled, self.law, self.scenario = compiled, law, scenario
+        self.members, self.n = members, members.n
         self.state_labels = list(system.state_labels)
         self.nx = system.nstates
-        by_name = {name: sub for name, sub in zip(
-            sorted(system.syslist_index, key=system.syslist_index.get), system.syslist)}
-        starts, x = {}, 0
-        for sub in system.syslist:
-            starts[sub.name], x = x, x + sub.nstates
         self.rows = {label: k for k, label in enumerate(self.state_labels)}
+        self.outputs = {label: k for k, label in enumerate(system.output_labels)}
         self.reference = [reference_entries(trajectory) for trajectory in trajectories]
         self.group = group
-        self.per_member_law = False
-        self.steps = [self._step(by_name[name], starts[name], scenario) for name in single.order]
-        self.controller_index = single.order.index("controller")
-        self.updates = [update for _, update in self.steps if update is not None]
+        self.per_member_law = per_member_law
+        self.rhs, self.out = compiled.rows_evaluation(self._function_of)
 
-    # Each step is f(t, X, signals, dX): reads signals, writes outputs and dX rows.
-    def _step(self, sub, start, scenario):
-        name = sub.name
-        rows = list(range(start, start + sub.nstates))
+    def _function_of(self, name, sub, kind):
+        """``(function, params)`` of block `name` on rows (see rows_evaluation)."""
         if name == "trajectory":
-            return self._trajectory, None
-        if isinstance(sub, ct.StateSpace):
-            return _linear_step(sub, rows)
+            return _reference_rows, self
         if name == "arm":
-            return self._arm_step(rows)
+            return _arm_update_rows, self.members.arm
         if name == "controller":
-            return self._controller_step(sub, rows)
+            return self._controller(kind), None
         if name == "actuators":
-            limits = np.asarray(scenario.tau_max, dtype=float)
-            return _saturation_step(sub, limits)
+            return _saturation_rows, np.asarray(self.scenario.tau_max, dtype=float)
+        if isinstance(sub, ct.StateSpace):
+            return _linear_rows(sub, kind), None
         if name == "integrator":
-            params = {"tau_max": np.asarray(scenario.tau_max, dtype=float)[:, None],
-                      "backcalc_gain": self.members.backcalc_gain}
-            return _nonlinear_state_step(sub, rows, params)
+            return _nonlinear_rows(sub), {
+                **sub.params, "tau_max": np.asarray(self.scenario.tau_max, dtype=float)[:, None],
+                "backcalc_gain": self.members.backcalc_gain}
         raise ParameterError(f"block {name!r} of law {self.law.name} has no batched "
                              "evaluation: run its points with tc.sweep",
                              field="law.blocks", value=name)
 
-    def _trajectory(self, t, X, signals):
-        if len(self.reference) == 1:      # one reference: six floats for all
-            ref = self.reference[0](t)
-        else:
-            ref = np.array([entries(t) for entries in self.reference], dtype=float).T
-            ref = ref[:, self.group]
-        (signals["q_d[0]"], signals["q_d[1]"], signals["dq_d[0]"], signals["dq_d[1]"],
-         signals["ddq_d[0]"], signals["ddq_d[1]"]) = ref
-
-    def _arm_step(self, rows):
-        arm = self.members.arm
-        r_q1, r_q2, r_dq1, r_dq2 = rows
-
-        def output(t, X, signals):
-            signals["q[0]"], signals["q[1]"] = X[r_q1], X[r_q2]
-            signals["dq[0]"], signals["dq[1]"] = X[r_dq1], X[r_dq2]
-
-        def update(t, X, signals, dX):
-            q1, q2, dq1, dq2 = X[r_q1], X[r_q2], X[r_dq1], X[r_dq2]
-            ddq1, ddq2 = forward_dynamics_entries(q1, q2, dq1, dq2, signals["tau[0]"],
-                                                  signals["tau[1]"], arm)
-            dX[r_q1], dX[r_q2], dX[r_dq1], dX[r_dq2] = dq1, dq2, ddq1, ddq2
-        return output, update
-
-    def _controller_step(self, sub, rows):
-        law, members = self.law, self.members
-        reads = [(signal, [f"{signal}[{j}]" for j in range(2)]) for signal in law.reads]
-        outputs = list(sub.output_labels)
+    def _controller(self, kind):
+        """The law on rows: entries as they come for the built-in laws, (2, N)
+        arrays for a law of one's own, or member by member for one that does
+        not take rows (:func:`_takes_rows`)."""
+        law, members, n = self.law, self.members, self.n
         states = _law_states(law)
         cuts = np.cumsum([0] + list(states.values()))
-        where = {state: rows[cuts[i]:cuts[i + 1]] for i, state in enumerate(states)}
+        parts = {state: slice(cuts[i], cuts[i + 1]) for i, state in enumerate(states)}
+        reads = list(enumerate(law.reads))
 
-        # The built-in laws are written on entries: they take a pair of rows
-        # as it is (no copy); a law of one's own gets (2, N) arrays.
-        entrywise = self.entrywise = not states and any(
-            law.torque is other.torque for other in LAWS.values()
-            if getattr(other.torque, "__module__", "") == "twolink_ctl.laws")
-        n = self.n
+        if _entrywise(law) and not self.per_member_law:
+            def torque(t, x, u, params):
+                found = {signal: u[2 * k:2 * k + 2] for k, signal in reads}
+                return law.torque(found, members.model, members.gains)
+            return torque
 
-        def arguments(X, signals):
-            if entrywise and not self.per_member_law:
-                found = {signal: (signals[a], signals[b]) for signal, (a, b) in reads}
-            else:
-                found = {signal: np.array([np.broadcast_to(signals[a], (n,)),
-                                           np.broadcast_to(signals[b], (n,))])
-                         for signal, (a, b) in reads}
-            state = {state: X[part] for state, part in where.items()}
-            return found, state
+        def arguments(x, u):
+            found = {signal: np.array([np.broadcast_to(u[2 * k], (n,)),
+                                       np.broadcast_to(u[2 * k + 1], (n,))])
+                     for k, signal in reads}
+            return found, {state: np.array(x[part]) for state, part in parts.items()}
 
-        def vectorised(found, state):
-            if states:
-                tau = law.torque(found, members.model, members.gains, state)
-                derivative = law.derivative(found, state, members.model, members.gains)
-                return np.asarray(tau, dtype=float), _stacked(law, derivative, n)
-            return law.torque(found, members.model, members.gains), None
+        def member(found, state, i):
+            return ({name: value[:, i] for name, value in found.items()},
+                    {name: value[:, i] for name, value in state.items()},
+                    self._member_model(i), self._member_gains(i))
 
-        def one_by_one(found, state):
-            tau = np.empty((2, self.n))
-            derivative = np.empty((len(rows), self.n)) if states else None
-            for i in range(self.n):
-                mine = {name: value[:, i] for name, value in found.items()}
-                model, gains = self._member_model(i), self._member_gains(i)
-                if states:
-                    own = {name: value[:, i] for name, value in state.items()}
-                    tau[:, i] = np.reshape(law.torque(mine, model, gains, own), 2)
+        if self.per_member_law:
+            def torque(t, x, u, params):
+                found, state = arguments(x, u)
+                tau = np.empty((2, n))
+                for i in range(n):
+                    mine, own, model, gains = member(found, state, i)
+                    tau[:, i] = np.reshape(law.torque(mine, model, gains, own) if states
+                                           else law.torque(mine, model, gains), 2)
+                return tau
+
+            def derivative(t, x, u, params):
+                found, state = arguments(x, u)
+                rates = np.empty((int(cuts[-1]), n))
+                for i in range(n):
+                    mine, own, model, gains = member(found, state, i)
                     found_d = law.derivative(mine, own, model, gains)
-                    derivative[:, i] = np.concatenate(
-                        [np.reshape(found_d[name], -1) for name in states])
-                else:
-                    tau[:, i] = np.reshape(law.torque(mine, model, gains), 2)
-            return tau, derivative
+                    rates[:, i] = np.concatenate([np.reshape(found_d[name], -1)
+                                                  for name in states])
+                return rates
+        else:
+            def torque(t, x, u, params):
+                found, state = arguments(x, u)
+                tau = law.torque(found, members.model, members.gains, state) if states \
+                    else law.torque(found, members.model, members.gains)
+                return np.broadcast_to(np.asarray(tau, dtype=float), (2, n))
 
-        self._evaluate_law = (vectorised, one_by_one, arguments)
-
-        derivatives = {}
-
-        def output(t, X, signals):
-            found, state = arguments(X, signals)
-            tau, derivative = (one_by_one if self.per_member_law else vectorised)(found, state)
-            signals[outputs[0]], signals[outputs[1]] = tau[0], tau[1]
-            derivatives["last"] = derivative
-
-        def update(t, X, signals, dX):
-            dX[rows] = derivatives.pop("last")
-        return output, (update if states else None)
+            def derivative(t, x, u, params):
+                found, state = arguments(x, u)
+                return _stacked(law, law.derivative(found, state, members.model,
+                                                    members.gains), n)
+        return torque if kind == "output" else derivative
 
     def _member_model(self, i):
         cache = self.__dict__.setdefault("_models", {})
@@ -479,84 +434,63 @@ class _Plan:
             cache[i] = self.members.member_gains(i)
         return cache[i]
 
-    def check_law(self, t, X):
-        """Whether the law's functions take rows of members: tried before the
-        run, all members at once against member by member, at the batch's
-        start and at two states near it that differ member by member (a
-        law that mixes members, as a norm over the whole array does, can
-        agree at a state where they are equal).  A law that does not (a
-        matrix product on 2-vectors) is called member by member, correct
-        at a member's cost."""
-        if self.entrywise:
-            self.per_member_law = False
-            return
-        rng = np.random.default_rng(0)
-        probes = [X] + [X + scale * rng.standard_normal(X.shape) for scale in (1e-3, 0.3)]
-        self.per_member_law = not all(self._agrees(t, probe) for probe in probes)
 
-    def _agrees(self, t, X):
-        signals = {}
-        for output, _ in self.steps[:self.controller_index]:
-            output(t, X, signals)
-        vectorised, one_by_one, arguments = self._evaluate_law
-        found, state = arguments(X, signals)
-        probe = min(self.n, 3)
+def _entrywise(law):
+    """Whether `law` is a built-in law written on entries (it takes rows as floats)."""
+    return not _law_states(law) and any(
+        law.torque is other.torque for other in LAWS.values()
+        if getattr(other.torque, "__module__", "") == "twolink_ctl.laws")
+
+
+def _takes_rows(law, scenario, points, compiled=None):
+    """Whether `law`'s functions take rows of members.
+
+    Tried before a run on three members made of the first points, all at
+    once against member by member, at their start and at two states near
+    it that differ member by member (a law that mixes members, as a norm
+    over the whole array does, can agree where they are equal).  A law that
+    does not (a matrix product on 2-vectors) is called member by member,
+    correct at a member's cost.
+    """
+    if _entrywise(law):
+        return True
+    probe = [points[i % len(points)] for i in range(3)]
+    members = _Members(law, scenario, probe)
+    trajectories, group = _trajectories(members)
+    compiled = compile_system(closed_loop(law, scenario)) if compiled is None else compiled
+    rows, each = (_Plan(law, scenario, members, trajectories, group, apart, compiled)
+                  for apart in (False, True))
+    X0 = _initial_state(each, members, scenario)
+    rng = np.random.default_rng(0)
+    for X in [X0] + [X0 + scale * rng.standard_normal(X0.shape) for scale in (1e-3, 0.3)]:
         try:
-            expected = one_by_one_subset(one_by_one, found, state, probe, self)
+            expected = each.rhs(0.0, X)
             with warnings.catch_warnings(), np.errstate(all="ignore"):
                 warnings.simplefilter("ignore")
-                tau, derivative = vectorised(found, state)
-                tau = np.asarray(tau, dtype=float)
-            ok = tau.shape == (2, self.n) and np.allclose(
-                tau[:, :probe], expected[0], rtol=1e-12, atol=1e-12)
-            if ok and derivative is not None:
-                ok = derivative.shape[1] == self.n and np.allclose(
-                    derivative[:, :probe], expected[1], rtol=1e-12, atol=1e-12)
+                found = rows.rhs(0.0, X)
+            if not np.allclose(found, expected, rtol=1e-12, atol=1e-12):
+                return False
         except Exception:   # noqa: BLE001 -- any failure: member by member
             return False
-        # A batch of one or two may not show a matrix product on 2-vectors:
-        # try three members made of the first.
-        if ok and self.n < 3:
-            ok = _three_agree(vectorised, found, state, expected, probe)
-        return bool(ok)
-
-    def evaluate(self, t, X, dX):
-        """The signals at `t` (outputs in execution order), and, given `dX`,
-        every block's derivative written into it."""
-        signals = {}
-        for output, _ in self.steps:
-            output(t, X, signals)
-        if dX is not None:
-            for update in self.updates:
-                update(t, X, signals, dX)
-        return signals
+    return True
 
 
-def one_by_one_subset(one_by_one, found, state, probe, plan):
-    n = plan.n
-    plan.n = probe
-    try:
-        return one_by_one({k: v[:, :probe] for k, v in found.items()},
-                          {k: v[:, :probe] for k, v in state.items()})
-    finally:
-        plan.n = n
+def _reference_rows(t, x, u, plan):
+    """The six reference values: floats for one reference, else rows by member."""
+    if len(plan.reference) == 1:
+        return plan.reference[0](t)
+    ref = np.array([entries(t) for entries in plan.reference], dtype=float).T
+    return tuple(ref[:, plan.group])
 
 
-def _three_agree(vectorised, found, state, expected, probe):
-    index = np.resize(np.arange(probe), 3)
-    try:
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore")
-            tau, derivative = vectorised({k: v[:, index] for k, v in found.items()},
-                                         {k: v[:, index] for k, v in state.items()})
-        tau = np.asarray(tau, dtype=float)
-        ok = np.shape(tau) == (2, 3) and np.allclose(tau[:, :probe], expected[0],
-                                                     rtol=1e-12, atol=1e-12)
-        if ok and derivative is not None:
-            ok = np.allclose(derivative[:, :probe], expected[1], rtol=1e-12, atol=1e-12)
-        return bool(ok)
-    except Exception:   # noqa: BLE001
-        return False
+def _arm_update_rows(t, x, u, arm):
+    """The arm's ``d(q, dq)/dt``, the block's own equations on rows."""
+    q1, q2, dq1, dq2 = x
+    return (dq1, dq2, *forward_dynamics_entries(q1, q2, dq1, dq2, u[0], u[1], arm))
+
+
+def _saturation_rows(t, x, u, limits):
+    return np.clip(u[0], -limits[0], limits[0]), np.clip(u[1], -limits[1], limits[1])
 
 
 def _stacked(law, derivative, n):
@@ -568,55 +502,22 @@ def _stacked(law, derivative, n):
     return np.concatenate(parts)
 
 
-def _linear_step(sub, rows):
-    """An ``ss`` block (a summing junction, the plain integrator) on rows."""
-    inputs, outputs = list(sub.input_labels), list(sub.output_labels)
-    A, B, C, D = (np.asarray(m, dtype=float) for m in (sub.A, sub.B, sub.C, sub.D))
-    out_terms = [([(C[i, j], ("x", rows[j])) for j in np.flatnonzero(C[i])]
-                  + [(D[i, j], ("u", inputs[j])) for j in np.flatnonzero(D[i])])
-                 for i in range(len(outputs))]
-    der_terms = [([(A[i, j], ("x", rows[j])) for j in np.flatnonzero(A[i])]
-                  + [(B[i, j], ("u", inputs[j])) for j in np.flatnonzero(B[i])])
-                 for i in range(len(rows))]
-
-    def value(X, signals, source):
-        kind, key = source
-        return X[key] if kind == "x" else signals[key]
-
-    def output(t, X, signals):
-        for label, terms in zip(outputs, out_terms):
-            signals[label] = _combine([(g, value(X, signals, s)) for g, s in terms])
-
-    def update(t, X, signals, dX):
-        for row, terms in zip(rows, der_terms):
-            dX[row] = _combine([(g, value(X, signals, s)) for g, s in terms])
-    return output, (update if rows else None)
+def _as_rows(values):
+    return np.array(np.broadcast_arrays(*values), dtype=float)
 
 
-def _saturation_step(sub, limits):
-    inputs, outputs = list(sub.input_labels), list(sub.output_labels)
+def _linear_rows(sub, kind):
+    """An ``ss`` block on rows where its rows are not folded into the signals."""
+    state_gains, input_gains = (sub.C, sub.D) if kind == "output" else (sub.A, sub.B)
+    gains = np.hstack([np.asarray(state_gains, dtype=float),
+                       np.asarray(input_gains, dtype=float)])
+    return lambda t, x, u, params: gains @ _as_rows(tuple(x) + tuple(u))
 
-    def output(t, X, signals):
-        for j in range(2):
-            signals[outputs[j]] = np.clip(signals[inputs[j]], -limits[j], limits[j])
-    return output, None
 
-
-def _nonlinear_state_step(sub, rows, params):
+def _nonlinear_rows(sub):
     """An ``nlsys`` written on NumPy arrays (the anti-windup integrators):
-    its own functions called on rows; its outputs are its states."""
-    inputs, outputs = list(sub.input_labels), list(sub.output_labels)
-    params = {**sub.params, **params}
-
-    def output(t, X, signals):
-        for k, label in enumerate(outputs):
-            signals[label] = X[rows[k]]
-
-    def update(t, X, signals, dX):
-        n = X.shape[1]
-        u = np.array([np.broadcast_to(signals[label], (n,)) for label in inputs])
-        dX[rows] = sub.updfcn(t, X[rows], u, params)
-    return output, update
+    its own update on rows."""
+    return lambda t, x, u, params: sub.updfcn(t, _as_rows(x), _as_rows(u), params)
 
 
 # -- the bounds of each member ----------------------------------------------------
@@ -967,22 +868,21 @@ def integrate_batch(law, points, scenario=None, *, method=None, rtol=None, atol=
     atol = scenario.atol if atol is None else atol
     started = time.perf_counter()
     trajectories, group = _trajectories(members)
-    plan = _Plan(law, scenario, members, trajectories, group)
+    compiled = compile_system(closed_loop(law, scenario))
+    apart = not _takes_rows(law, scenario, points, compiled)
+    if apart and _apart == "runs":
+        raise _NotOnRows
+    plan = _Plan(law, scenario, members, trajectories, group, apart, compiled)
     n, nx = members.n, plan.nx
     timepts = np.linspace(0.0, scenario.tf, scenario.samples)
     X0 = _initial_state(plan, members, scenario)
     state_limit, error_limit = _bounds(members, trajectories, group, timepts)
-    plan.check_law(0.0, X0)
-    if plan.per_member_law and _apart == "runs":
-        raise _NotOnRows
     report = None if progress is None else (lambda t: progress(t, scenario.tf))
     watch = _Watch(plan, state_limit, error_limit, members.max_steps, report)
 
     def rhs(t, x, u, params):
         watch.calls += 1
-        X = x.reshape(nx, n)
-        dX = np.empty((nx, n))
-        plan.evaluate(t, X, dX)
+        dX = plan.rhs(t, x.reshape(nx, n))
         if watch.any_frozen:
             dX[:, ~watch.active] = 0.0
         return dX.reshape(-1)
@@ -1074,15 +974,13 @@ def _signals(plan, timepts, X):
     q, dq, e, tau = (np.empty((n, 2, samples)) for _ in range(4))
     integral = "integrator_eps[0]" in plan.rows
     eps = np.empty((n, 2, samples)) if integral else None
+    where = {name: [plan.outputs[f"{name}[{j}]"] for j in range(2)]
+             for name in ("q", "dq", "e", "tau") + (("eps",) if integral else ())}
     for k, moment in enumerate(timepts):
-        signals = plan.evaluate(float(moment), X[:, :, k], None)
-        for j in range(2):
-            q[:, j, k] = signals[f"q[{j}]"]
-            dq[:, j, k] = signals[f"dq[{j}]"]
-            e[:, j, k] = signals[f"e[{j}]"]
-            tau[:, j, k] = signals[f"tau[{j}]"]
-            if integral:
-                eps[:, j, k] = signals[f"eps[{j}]"]
+        signals = plan.out(float(moment), X[:, :, k])
+        for name, found in zip(("q", "dq", "e", "tau", "eps"), (q, dq, e, tau, eps)):
+            if name in where:
+                found[:, :, k] = signals[where[name]].T
     return q, dq, e, tau, eps
 
 
@@ -1386,13 +1284,9 @@ def can_batch(law, parameters, scenario=None, count=None):
     # (a product over the whole array) shows it.
     points = [{name: near(name, k) for name in parameters} for k in range(3)]
     try:
-        members = _Members(law, scenario, points)
-        trajectories, group = _trajectories(members)
-        plan = _Plan(law, scenario, members, trajectories, group)
-        plan.check_law(0.0, _initial_state(plan, members, scenario))
+        return _takes_rows(law, scenario, points)
     except (ParameterError, SimulationError):
         return False
-    return not plan.per_member_law
 
 
 def _check_chunk(chunk):

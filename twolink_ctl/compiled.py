@@ -336,12 +336,41 @@ class CompiledSystem:
         rhs_calls = calls(self._rhs_steps, "call") + calls(self._update_steps, "update")
         results = [f"d{k}" if row is None else expression(row)
                    for k, row in enumerate(derivatives)]
-        self.source = (write_function("rhs", self._nx, self._nu, rhs_calls, results) + "\n"
-                       + write_function("out", self._nx, self._nu,
-                                        calls(self._output_steps, "call"),
-                                        [expression(signal) for signal in outputs]))
+        out_calls, out_results = calls(self._output_steps, "call"), \
+            [expression(signal) for signal in outputs]
+
+        def source(rows):
+            return (write_function("rhs", self._nx, self._nu, rhs_calls, results, rows)
+                    + "\n" + write_function("out", self._nx, self._nu, out_calls,
+                                             out_results, rows))
+        self.source, self._rows_source = source(False), source(True)
         self._rhs_function = compile_function(self.source, "rhs")
         self._out_function = compile_function(self.source, "out")
+
+    def rows_evaluation(self, function_of):
+        """The right-hand side and the outputs of many members at once (a batch).
+
+        ``function_of(name, system, kind)`` gives, for each block called
+        (`kind` ``"output"`` or ``"update"``), ``(function, params)``: a
+        function ``f(t, x, u, params)`` on rows (`x`, `u` tuples of arrays
+        of shape ``(N,)``, or floats that all members share) returning its
+        outputs or derivatives as rows.  Returns ``(rhs, out)``:
+        ``rhs(t, X)`` is ``dX/dt`` and ``out(t, X)`` the diagram's outputs,
+        ``(nstates, N)`` and ``(noutputs, N)``, for ``X`` of shape
+        ``(nstates, N)``; linear blocks are folded into the signals as in
+        :attr:`source`.
+        """
+        def arguments(steps, kind):
+            return tuple(value for step in steps
+                         for value in function_of(step.block.name, step.block.system, kind))
+
+        rhs_arguments = (arguments(self._rhs_steps, "output")
+                         + arguments(self._update_steps, "update"))
+        out_arguments = arguments(self._output_steps, "output")
+        rhs = compile_function(self._rows_source, "rhs")
+        out = compile_function(self._rows_source, "out")
+        return (lambda t, X: rhs(t, X, (), *rhs_arguments),
+                lambda t, X: out(t, X, (), *out_arguments))
 
     def _bind(self, params):
         """The arguments of a run, each block's parameters resolved as

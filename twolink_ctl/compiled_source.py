@@ -135,18 +135,22 @@ class Call:
     ninputs: int
 
 
-def write_function(name, nstates, ninputs, calls, results):
+def write_function(name, nstates, ninputs, calls, results, rows=False):
     """The source of ``def NAME(t, x, u, <callable, params per call>)``.
 
     `results` are the signals it returns, as one array; a derivative
-    written by an update call is named ``d<index>`` (use :func:`d_signal`).
+    written by an update call is named ``d<index>``.  With `rows`, the
+    values are rows of many members (``x`` of shape ``(nstates, N)``, a
+    batch), not floats: the same text, unpacked by rows and returned as a
+    ``(len(results), N)`` array.
     """
     arguments = ["t", "x", "u"] + [f"{call.kind}_{i}, params_{i}" for i, call in enumerate(calls)]
     lines = [f"def {name}({', '.join(arguments)}):"]
+    unpack = "" if rows else ".tolist()"
     if nstates:
-        lines.append(f"    {_targets([f'z{k}' for k in range(nstates)])} = x.tolist()")
+        lines.append(f"    {_targets([f'z{k}' for k in range(nstates)])} = x{unpack}")
     if ninputs:
-        lines.append(f"    {_targets([f'z{nstates + k}' for k in range(ninputs)])} = u.tolist()")
+        lines.append(f"    {_targets([f'z{nstates + k}' for k in range(ninputs)])} = u{unpack}")
     for i, call in enumerate(calls):
         prefix = "z" if call.kind == "call" else "d"
         targets = _targets([f"{prefix}{call.first + k}" for k in range(call.count)])
@@ -155,7 +159,8 @@ def write_function(name, nstates, ninputs, calls, results):
             _tuple([expression(signal) for signal in call.inputs])
         lines.append(f"    {targets} = {call.kind}_{i}(t, {states}, {inputs}, params_{i})"
                      f"  # block {call.name!r}")
-    lines.append(f"    return array({_tuple(results)})")
+    lines.append(f"    return stacked({_tuple(results)}, x)" if rows else
+                 f"    return array({_tuple(results)})")
     return "\n".join(lines) + "\n"
 
 
@@ -167,9 +172,18 @@ def compile_function(source, name):
 @lru_cache(maxsize=256)
 def _functions(source):
     # Every run of a law writes the same text: compile it once.
-    namespace = {"array": np.array}
+    namespace = {"array": np.array, "stacked": _stacked}
     exec(compile(source, "<compiled diagram>", "exec"), namespace)   # noqa: S102 -- our own text
     return {name: value for name, value in namespace.items() if callable(value)}
+
+
+def _stacked(values, x):
+    """Rows of a batch as one ``(len(values), N)`` array; a float (a value
+    all members share) fills its row."""
+    found = np.empty((len(values), x.shape[1]))
+    for row, value in zip(found, values):
+        row[...] = value
+    return found
 
 
 def array_call(function, block_name, count):

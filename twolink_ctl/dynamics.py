@@ -31,7 +31,7 @@ from .validation import bounded_number, finite_vector
 
 __all__ = [
     "ArmParams", "ARM_FIELDS", "ARM_RANGES", "mass_matrix", "coriolis_matrix", "coriolis_vector",
-    "mass_matrix_entries", "coriolis_vector_entries", "gravity_torque_entries",
+    "arm_constants", "mass_matrix_entries", "coriolis_vector_entries", "gravity_torque_entries",
     "forward_dynamics_entries", "inverse_dynamics_entries",
     "gravity_torque", "friction_torque", "nonlinear_torque", "forward_dynamics",
     "inverse_dynamics", "tool_position", "elbow_position", "tool_jacobian", "kinetic_energy",
@@ -84,6 +84,9 @@ class ArmParams:
         every equation uses it.
     has_friction : bool
         Whether any joint has friction.
+    constants : tuple of 5 floats
+        The products of the parameters that the equations read
+        (:func:`arm_constants`).
 
     The ranges (:data:`ARM_RANGES`) hold every arm a study would build and
     keep the equations far from overflow and from stiffness no solver can
@@ -115,6 +118,8 @@ class ArmParams:
         # no fields, so equality, asdict and model files know only the above.
         object.__setattr__(self, "tip_mass", self.m2 + self.payload)
         object.__setattr__(self, "has_friction", any(self.viscous) or any(self.coulomb))
+        object.__setattr__(self, "constants", arm_constants(self.m1, self.tip_mass, self.a1,
+                                                            self.a2, self.g))
 
 
     def to_dict(self):
@@ -151,6 +156,34 @@ def _trig(angle):
     return math if isinstance(angle, float) else np
 
 
+def arm_constants(m1, tip_mass, a1, a2, g):
+    """The five products of the arm's parameters that its equations read.
+
+    With ``m = tip_mass`` (``m2`` plus the payload), ``c2 = cos q2``,
+    ``s2 = sin q2``:
+
+    ====  ========================  ======  =======================================
+    k     product                   unit    where
+    ====  ========================  ======  =======================================
+    k0    (m1 + m) a1^2 + m a2^2    kg m^2  M11 = k0 + 2 k1 c2
+    k1    m a1 a2                   kg m^2  M12 = k2 + k1 c2; V: h = k1 s2
+    k2    m a2^2                    kg m^2  M22 = k2
+    k3    (m1 + m) g a1             N m     G1 = k3 cos q1 + G2
+    k4    m g a2                    N m     G2 = k4 cos(q1 + q2)
+    ====  ========================  ======  =======================================
+
+    Computed once per arm (:attr:`ArmParams.constants`), on floats or on
+    arrays (one arm per member of a batch).
+
+    Examples
+    --------
+    >>> arm_constants(1.0, 1.0, 1.0, 1.0, 9.8)
+    (3.0, 1.0, 1.0, 19.6, 9.8)
+    """
+    return ((m1 + tip_mass) * a1**2 + tip_mass * a2**2, tip_mass * a1 * a2,
+            tip_mass * a2**2, (m1 + tip_mass) * g * a1, tip_mass * g * a2)
+
+
 def mass_matrix_entries(q2, arm):
     """``(M11, M12, M22)`` [kg m^2] of ``M(q)``, which depends on ``q[1]`` only.
 
@@ -159,24 +192,22 @@ def mass_matrix_entries(q2, arm):
     >>> mass_matrix_entries(0.0, ArmParams())
     (5.0, 2.0, 1.0)
     """
-    c2 = _trig(q2).cos(q2)
-    m22 = arm.tip_mass * arm.a2**2
-    m12 = m22 + arm.tip_mass * arm.a1 * arm.a2 * c2
-    m11 = (arm.m1 + arm.tip_mass) * arm.a1**2 + m22 + 2 * arm.tip_mass * arm.a1 * arm.a2 * c2
-    return m11, m12, m22
+    k0, k1, k2 = arm.constants[:3]
+    coupling = k1 * _trig(q2).cos(q2)
+    return k0 + 2 * coupling, k2 + coupling, k2
 
 
 def coriolis_vector_entries(q2, dq1, dq2, arm):
     """``(V1, V2)`` [N m], the Coriolis/centripetal torque on entries."""
-    h = arm.tip_mass * arm.a1 * arm.a2 * _trig(q2).sin(q2)
+    h = arm.constants[1] * _trig(q2).sin(q2)
     return -h * (2 * dq1 * dq2 + dq2**2), h * dq1**2
 
 
 def gravity_torque_entries(q1, q2, arm):
     """``(G1, G2)`` [N m], the gravity torque on entries."""
-    trig = _trig(q1)
-    g2 = arm.tip_mass * arm.g * arm.a2 * trig.cos(q1 + q2)
-    return (arm.m1 + arm.tip_mass) * arm.g * arm.a1 * trig.cos(q1) + g2, g2
+    trig, (_, _, _, k3, k4) = _trig(q1), arm.constants
+    g2 = k4 * trig.cos(q1 + q2)
+    return k3 * trig.cos(q1) + g2, g2
 
 
 def friction_torque_entries(dq1, dq2, arm):
@@ -220,8 +251,13 @@ def inverse_dynamics_entries(q1, q2, dq1, dq2, ddq1, ddq2, arm):
     the torque of the computed-torque family without Coriolis cancelling.
     """
     m11, m12, m22 = mass_matrix_entries(q2, arm)
-    v1, v2 = coriolis_vector_entries(q2, dq1, dq2, arm)
     g1, g2 = gravity_torque_entries(q1, q2, arm)
+    # dq given as the numbers 0 (those laws): V and the friction are 0, and
+    # adding them would change no bit; a batch saves a sine and nine
+    # operations on its rows per call.
+    if isinstance(dq1, float) and isinstance(dq2, float) and dq1 == dq2 == 0.0:
+        return m11 * ddq1 + m12 * ddq2 + g1, m12 * ddq1 + m22 * ddq2 + g2
+    v1, v2 = coriolis_vector_entries(q2, dq1, dq2, arm)
     tau1 = m11 * ddq1 + m12 * ddq2 + (v1 + g1)
     tau2 = m12 * ddq1 + m22 * ddq2 + (v2 + g2)
     if arm.has_friction:
@@ -293,7 +329,7 @@ def coriolis_matrix(q, dq, arm):
     ``dM/dt - 2 C`` is skew-symmetric.
     """
     q, dq = joint_vectors(("q", q), ("dq", dq))
-    h = arm.tip_mass * arm.a1 * arm.a2 * np.sin(q[1])
+    h = arm.constants[1] * np.sin(q[1])
     zero = np.zeros_like(h * dq[0])
     return np.array([[-h * dq[1], -h * (dq[0] + dq[1])],
                      [h * dq[0], zero]])
