@@ -450,8 +450,10 @@ def batch_error(law, points, scenario, batch, indices):
 
 
 def ensemble_precision(points, scenario, tolerances, repeats):
-    """The batch's own work-precision on `points` (pid): the cheapest tolerance
-    whose members stay within ENSEMBLE_GOAL of their own runs."""
+    """The batch's own work-precision on `points` (pid): the loosest tolerance
+    whose members stay within ENSEMBLE_GOAL of their own runs (the fewest
+    right-hand-side calls: a count, which a busy machine does not change,
+    where the fastest median would choose by the machine's load)."""
     from twolink_ctl.batch import integrate_batch
 
     rows, indices = [], _subset(len(points))
@@ -467,7 +469,7 @@ def ensemble_precision(points, scenario, tolerances, repeats):
                                                                batch, indices),
                      "checked_members": len(indices)})
     within = [row for row in rows if row["max_error_vs_own_runs_rad"] <= ENSEMBLE_GOAL]
-    chosen = min(within, key=lambda row: row["wall_s"]["median"]) if within else rows[-1]
+    chosen = min(within, key=lambda row: row["rhs_calls"]) if within else rows[-1]
     return rows, chosen
 
 
@@ -644,7 +646,7 @@ def ensemble(quick=False, sweep_points=100, drake_runs=100):
         # At equal error: the cheapest batch within the goal, and Drake's
         # cheapest setting whose error is no larger than the batch's.
         batch = min((b for b in batches if b["max_error_rad"] <= ENSEMBLE_GOAL),
-                    key=lambda b: b["wall_s"], default=batches[-1])
+                    key=lambda b: b["rhs_calls"], default=batches[-1])
         fair = [row for row in table if row["max_error_rad"] <= batch["max_error_rad"]]
         if fair:
             best = min(fair, key=lambda row: row["wall_s"]["median"])
