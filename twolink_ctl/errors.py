@@ -9,7 +9,13 @@ and line where they are known, and what is allowed.
 
 from __future__ import annotations
 
-__all__ = ["ParameterError", "SimulationError", "first_line"]
+import traceback
+from pathlib import Path
+
+__all__ = ["ParameterError", "SimulationError", "first_line", "described"]
+
+# Where an exception passed through that is not the user's own code.
+_LIBRARIES = ("twolink_ctl", "/control/", "/scipy/", "/numpy/")
 
 
 def first_line(err):
@@ -22,6 +28,29 @@ def first_line(err):
         return err.strerror
     lines = str(err).strip().splitlines()
     return lines[0] if lines else type(err).__name__
+
+
+def described(err):
+    """``KeyError: 'ddq_d' (my_law.py, line 12)``: an unexpected exception in one line.
+
+    The place is the last one it passed through outside this package and the
+    libraries it calls, so that a failure in a law of one's own points at the
+    student's code (else the last place of all).
+
+    >>> try:
+    ...     {}["ddq_d"]
+    ... except KeyError as err:
+    ...     described(err).split(" (")[0]
+    "KeyError: 'ddq_d'"
+    """
+    text = str(err).strip().splitlines()
+    line = f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
+    frames = traceback.extract_tb(err.__traceback__)
+    own = [frame for frame in frames if not any(lib in frame.filename for lib in _LIBRARIES)]
+    if own or frames:
+        frame = (own or frames)[-1]
+        line += f" ({Path(frame.filename).name}, line {frame.lineno})"
+    return line
 
 
 class ParameterError(ValueError):

@@ -168,7 +168,7 @@ def get_law(law):
         raise ParameterError(f"a law is a Law, a name or a number, got {type(law).__name__}",
                              field="law", value=law, allowed=_allowed())
     key = str(law).strip()
-    if ":" in key and key.rpartition(":")[0].lower().endswith(".py"):
+    if law_file(key) is not None:
         return load_law(key)
     lowered = key.lower()
     for candidate in LAWS.values():
@@ -177,6 +177,12 @@ def get_law(law):
             return candidate
     raise ParameterError(f"unknown control law {key!r}{suggest(lowered, LAWS)}",
                          field="law", value=law, allowed=_allowed())
+
+
+def law_file(spec):
+    """``(FILE, NAME)`` of a ``FILE.py:NAME`` spec, else None."""
+    path, colon, name = str(spec).strip().rpartition(":")
+    return (path, name) if colon and path.lower().endswith(".py") else None
 
 
 def _allowed():

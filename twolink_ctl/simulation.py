@@ -18,7 +18,7 @@ import scipy.integrate
 from .compiled import CallCounter, compile_system
 from .diagram import closed_loop, scenario_params
 from .dynamics import tool_position
-from .errors import ParameterError, SimulationError
+from .errors import ParameterError, SimulationError, described
 from .files import atomic_writer
 from .laws import Law, get_law, initial_law_state
 from .scenario import STATE_LIMIT, Scenario
@@ -401,7 +401,7 @@ def _integrate(compiled, law, scenario, timepts, x0, counter, events):
                 f"law {law.name}: "
                 + _failure(compiled.system, scenario, x0, kwargs, err)) from None
         except (Exception, SystemExit) as err:  # a law's own code: a KeyError, sys.exit(), ...
-            raise SimulationError(f"law {law.name}: {_where(err)}") from None
+            raise SimulationError(f"law {law.name}: {described(err)}") from None
 
 
 #: Compiled closed loops kept per thread, by law and the scenario's structure.
@@ -512,17 +512,6 @@ def _failure(system, scenario, x0, kwargs, err):
     except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as again:
         err = again
     return f"the computation failed: {type(err).__name__}: {err}"
-
-
-def _where(err):
-    """``TypeError: message (file.py:12)``: an error and the last place in a
-    user's file (outside this package) it passed through."""
-    import traceback
-    frames = [frame for frame in traceback.extract_tb(err.__traceback__)
-              if "twolink_ctl" not in frame.filename and "/control/" not in frame.filename
-              and "/scipy/" not in frame.filename and "/numpy/" not in frame.filename]
-    place = f" ({frames[-1].filename}:{frames[-1].lineno})" if frames else ""
-    return f"{type(err).__name__}: {err}{place}"
 
 
 def divergence_bounds(scenario, timepts=None):

@@ -28,18 +28,18 @@ def _describe(value):
     return repr(value)   # escapes a newline or a tab in a string
 
 
+def _refuse(message, field, value, allowed):
+    raise ParameterError(message, field=field, value=value, allowed=allowed)
+
+
 def finite_number(field, value, allowed="a finite number"):
     """Return `value` as a float, or raise if it is not a finite real number."""
     # bool is an int subclass; "true" for a mass is a typo, not a number.
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(
-            f"{field} must be a number, got {_describe(value)}",
-            field=field, value=value, allowed=allowed)
+        _refuse(f"{field} must be a number, got {_describe(value)}", field, value, allowed)
     value = float(value)
     if not math.isfinite(value):
-        raise ParameterError(
-            f"{field} must be finite, got {value!r}",
-            field=field, value=value, allowed=allowed)
+        _refuse(f"{field} must be finite, got {value!r}", field, value, allowed)
     return value
 
 
@@ -48,8 +48,7 @@ def positive_number(field, value):
     allowed = "a finite number > 0"
     value = finite_number(field, value, allowed)
     if not value > 0:
-        raise ParameterError(f"{field} must be positive, got {value!r}",
-                             field=field, value=value, allowed=allowed)
+        _refuse(f"{field} must be positive, got {value!r}", field, value, allowed)
     return value
 
 
@@ -58,8 +57,7 @@ def nonnegative_number(field, value):
     allowed = "a finite number >= 0"
     value = finite_number(field, value, allowed)
     if value < 0:
-        raise ParameterError(f"{field} must not be negative, got {value!r}",
-                             field=field, value=value, allowed=allowed)
+        _refuse(f"{field} must not be negative, got {value!r}", field, value, allowed)
     return value
 
 
@@ -74,11 +72,10 @@ def bounded_number(field, value, low, high, unit=""):
     allowed = f"a number from {low:g} to {high:g}{unit}"
     value = finite_number(field, value, allowed)
     if low > 0 and value <= 0:
-        raise ParameterError(f"{field} must be positive, got {value!r}",
-                             field=field, value=value, allowed=allowed)
+        _refuse(f"{field} must be positive, got {value!r}", field, value, allowed)
     if not low <= value <= high:
-        raise ParameterError(f"{field} = {value!r} is outside the range {low:g} to "
-                             f"{high:g}{unit}", field=field, value=value, allowed=allowed)
+        _refuse(f"{field} = {value!r} is outside the range {low:g} to {high:g}{unit}",
+                field, value, allowed)
     return value
 
 
@@ -89,16 +86,13 @@ def whole_number(field, value, minimum, maximum=None):
     if isinstance(value, float) and value.is_integer():
         value = int(value)
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ParameterError(
-            f"{field} must be a whole number, got {_describe(value)}",
-            field=field, value=value, allowed=allowed)
+        _refuse(f"{field} must be a whole number, got {_describe(value)}", field, value,
+                allowed)
     value = int(value)
     if value < minimum:
-        raise ParameterError(f"{field} must be at least {minimum}, got {value}",
-                             field=field, value=value, allowed=allowed)
+        _refuse(f"{field} must be at least {minimum}, got {value}", field, value, allowed)
     if maximum is not None and value > maximum:
-        raise ParameterError(f"{field} must be at most {maximum:,}, got {value:,}",
-                             field=field, value=value, allowed=allowed)
+        _refuse(f"{field} must be at most {maximum:,}, got {value:,}", field, value, allowed)
     return value
 
 
@@ -106,13 +100,10 @@ def finite_vector(field, value, length):
     """Return `value` as a tuple of `length` finite floats, or raise."""
     allowed = f"a list of {length} finite numbers"
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
-        raise ParameterError(
-            f"{field} must be a list of {length} numbers, got {_describe(value)}",
-            field=field, value=value, allowed=allowed)
+        _refuse(f"{field} must be a list of {length} numbers, got {_describe(value)}",
+                field, value, allowed)
     if len(value) != length:
-        raise ParameterError(
-            f"{field} must have {length} entries, got {len(value)}",
-            field=field, value=value, allowed=allowed)
+        _refuse(f"{field} must have {length} entries, got {len(value)}", field, value, allowed)
     return tuple(finite_number(f"{field}[{i}]", v, allowed)
                  for i, v in enumerate(value))
 

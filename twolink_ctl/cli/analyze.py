@@ -21,10 +21,13 @@ import warnings
 from pathlib import Path
 
 from .. import analysis, report
-from ..errors import SimulationError
 from ..files import atomic_writer
 from ..laws import get_law
 from . import common
+from .console import Console, laws_progress
+from .drawing import draw_analysis_figures
+from .output import FileWriter
+from .stop import UsageError
 from .workers import default_jobs, results_in_stages
 
 __all__ = ["build_parser", "main", "write_reports", "MAX_TIMES", "MAX_POINTS"]
@@ -113,7 +116,7 @@ def write_reports(result, out, figures=(), write=None):
     `write` is a :class:`~twolink_ctl.cli.output.FileWriter` (by default
     one of its own); returns the paths written.
     """
-    write = write or common.FileWriter()
+    write = write or FileWriter()
     name = result.law.name
     json_path, md_path = Path(out) / f"{name}_analysis.json", Path(out) / f"{name}_analysis.md"
     # allow_nan=False: a NaN or infinity that escaped json_number is a bug
@@ -130,39 +133,6 @@ def write_reports(result, out, figures=(), write=None):
 def _write_text(path, text):
     with atomic_writer(path) as stream:
         stream.write(text)
-
-
-def write_figures(law, result, out, fmt, names=None):
-    """Write analysis figures `names` (default: all) of `result`; returns their FileWriter.
-
-    One by one: a figure that cannot be written is one line (and exit
-    status 1), and the others are still tried.  In a worker, `result` comes
-    without its law, and `law` says how to find it
-    (:func:`~twolink_ctl.cli.common.law_spec`).
-    """
-    from .. import plotting
-
-    result = common.with_law(law, result)
-    writer = common.FileWriter()
-    for name in plotting.analysis_figure_names(result) if names is None else names:
-        writer(Path(out) / f"{result.law.name}_{name}.{fmt}",
-               lambda path, name=name: plotting.save_analysis_figures(
-                   result, path.parent, fmt=fmt, names=[name]))
-    return writer
-
-
-def _check_before_writing(args):
-    """Everything about the input that can be wrong, before a file is written."""
-    common.check_output_arguments(args)
-    scenario = common.scenario_from_args(args)
-    recorded = common.recorded_laws(args.model) if args.model and not args.law else None
-    laws, notes = common.laws_from_args(args, recorded)
-    common.check_laws_fit(laws, scenario)
-    at = [tuple(q) for q in (args.at or [])]
-    if len(at) > MAX_POINTS:
-        raise common.UsageError(f"--at is given {len(at)} times; at most {MAX_POINTS} "
-                                "rest points per run")
-    return scenario, laws, notes, at
 
 
 def analyse_law(law, scenario, times, at, simulation_check, progress=None):
@@ -195,9 +165,9 @@ def check_law(law, result, out, fmt, figure):
     checked = common.with_law(law, result)
     checked, error, notes = _attempted(law, law_object, lambda: analysis.with_simulation_checks(
         checked, checked.scenario.tf))
-    writer = common.FileWriter()
+    writer = FileWriter()
     if checked is not None and figure:
-        writer = write_figures(law, checked, out, fmt, ["ki_sweep"])
+        writer = draw_analysis_figures(law, checked, out, fmt, ["ki_sweep"])
     return checked, error, notes, writer
 
 
@@ -206,17 +176,10 @@ def _attempted(law, law_object, analyse):
     result = error = None
     with common.warnings_for_users() as caught:
         try:
-            result = analyse()
-        except SimulationError as err:
-            error = f"law {law_object.name}: the analysis failed: {err}"
+            result = common.without_law(law, analyse())
         except Exception as err:  # noqa: BLE001 - numerical failures, a law's own bug
-            error = (f"law {law_object.name}: the analysis failed: "
-                     f"{common.describe_exception(err)}")
-    if result is not None:
-        result = common.without_law(law, result)
-    notes = [str(w.message).strip().splitlines()[0] for w in caught
-             if str(w.message).strip()]
-    return result, error, notes
+            error = common.failure(law_object, "analysis", err)
+    return result, error, common.warning_lines(caught)
 
 
 #: The share of one law's work that is its analysis, when its figures are
@@ -239,10 +202,13 @@ def _workers_for(args, laws):
 
 def run_command(args, parser, argv):
     """The body of the command: check, analyse, print, write."""
-    console = common.Console(parser.prog, args.quiet)
-    scenario, laws, notes, at = _check_before_writing(args)
-    for note in notes:
-        console.warn(note)
+    console = Console(parser.prog, args.quiet)
+    scenario, laws, notes = common.checked_input(args)
+    at = [tuple(q) for q in (args.at or [])]
+    if len(at) > MAX_POINTS:
+        raise UsageError(f"--at is given {len(at)} times; at most {MAX_POINTS} rest points "
+                         "per run")
+    console.warn(*notes)
     verdicts, digital = {}, {}
 
     def details(names, status):
@@ -251,10 +217,7 @@ def run_command(args, parser, argv):
                  "verdicts": verdicts, "files": names}
         return {"analysis": found | ({"digital": digital} if digital else {})}
 
-    with common.OutputRun(args.out, scenario, common.law_specs(laws),
-                          common.command_line(parser, argv), details) as out:
-        for note in out.notes:
-            console.warn(note)
+    with common.output_run(console, parser, argv, args, scenario, laws, details) as out:
         if not args.no_plots:
             import matplotlib
 
@@ -284,13 +247,13 @@ def run_command(args, parser, argv):
                      if not (checked[index] and name == "ki_sweep")]
             parts = plotting.analysis_figure_groups(result, groups, names) if groups > 1 \
                 else [names]
-            return later + [(write_figures, (spec, result, out.path, args.format, part))
+            return later + [(draw_analysis_figures, (spec, result, out.path, args.format, part))
                             for part in parts]
 
         started = time.perf_counter()
         console.progress.restart()
         with results_in_stages(analyse_law, tasks, follow_up, jobs, draws=not args.no_plots,
-                               progress=common.laws_progress(console, laws),
+                               progress=laws_progress(console, laws),
                                first_share=1.0 if args.no_plots else _ANALYSIS_SHARE,
                                reducers=_state_space_reducer()) as outcomes:
             for law, is_checked, ((result, error, law_notes), writers) in zip(laws, checked,
@@ -305,11 +268,8 @@ def run_command(args, parser, argv):
                 digital[law.name] = _digital_report(console, law,
                                                     common.scenario_for(law, scenario),
                                                     args.simulation_check)
-        problems = len(out.writer.problems)
-        status = out.finish()
-        for problem in out.writer.problems[problems:]:
-            console.error(problem)
-    console.wrote(len(out.writer.written), out.path, time.perf_counter() - started)
+        status = common.finish(console, out, len(out.writer.problems))
+    console.wrote(out.writer, out.path, started)
     return common.exit_status(status)
 
 
@@ -349,8 +309,7 @@ def _report_law(console, out, law, result, error, notes, writers, verdicts):
         verdicts[law.name] = {"stable": bool(result.stable), "verdict": result.verdict}
         console.say(report.terminal_report(result))
         console.say()
-    for problem in out.writer.problems[problems:]:
-        console.error(problem)
+    console.error(*out.writer.problems[problems:])
     failed = result is None or out.writer.problems[problems:]
     out.outcome(law.name, "failed" if failed else "ok", error)
 
@@ -390,28 +349,12 @@ def _state_space(a, b, c, d, dt, inputs, outputs, states, name):
 
 
 def main(argv=None):
-    """Run the command line with `argv` (default ``sys.argv[1:]``).
+    """Run the command line with `argv` (default ``sys.argv[1:]``); its exit status.
 
-    Returns the exit status instead of raising :class:`SystemExit`, so it
-    can be called from Python and tests.
+    The warnings of the analysis (python-control's, say) are said at the
+    end, one line each.
     """
-    parser = build_parser()
-    # A terminal gets one-line messages, not Python warnings with file
-    # names and source lines.
-    with common.warnings_for_users() as caught:
-        status = common.run(parser, lambda args: run_command(args, parser, argv), argv)
-    _report_warnings(parser.prog, caught)
-    return status
-
-
-def _report_warnings(prog, caught):
-    """Print each distinct warning once, on one line."""
-    seen = set()
-    for warning in caught:
-        lines = str(warning.message).strip().splitlines()
-        if lines and lines[0] not in seen:
-            seen.add(lines[0])
-            common.Console(prog).warn(lines[0])
+    return common.command_main(build_parser, run_command, argv, report_warnings=True)
 
 
 if __name__ == "__main__":

@@ -1,28 +1,11 @@
-"""What the commands share: their options, how they are read, how a run ends.
+"""What the commands share: their options, how they are read, how a run goes.
 
 Each command (``simulate``, ``analyze``, ``sweep``) builds its parser from
 the option groups here, turns the options into a scenario and laws with
-the readers here, and runs inside :func:`run` and :class:`OutputRun`::
-
-    parser = argparse.ArgumentParser(prog=program_name("twolink-x", "twolink_ctl.x"))
-    add_law_argument(parser)
-    add_scenario_arguments(parser)
-    add_output_arguments(parser, default_out="results")
-
-    def body(args):
-        check_output_arguments(args)
-        laws, notes = laws_from_args(args)
-        scenario = scenario_from_args(args)
-        with OutputRun(args.out, scenario, law_specs(laws),
-                       command_line(parser, argv)) as out:
-            ...
-            out.finish()
-        return exit_status(out.status)
-
-    main = lambda argv=None: run(parser, body, argv)
-
-Exit statuses, signals and the stop path: :mod:`twolink_ctl.cli.stop`;
-the folder, its lock and ``run.json``: :mod:`twolink_ctl.cli.output`.
+the readers here, and runs inside :func:`command_main` and
+:func:`output_run`.  Exit statuses, signals and the stop path:
+:mod:`twolink_ctl.cli.stop`; the folder, its lock and ``run.json``:
+:mod:`twolink_ctl.cli.output`; the terminal: :mod:`twolink_ctl.cli.console`.
 """
 
 from __future__ import annotations
@@ -33,66 +16,75 @@ import dataclasses
 import json
 import math
 import sys
-import traceback
 import warnings
 from pathlib import Path
 
-from ..errors import ParameterError
+from ..errors import ParameterError, SimulationError, described
 from ..parameters import PARAMETERS, cli_options
 from ..modelfile import read_text
 from ..validation import suggest
-from ..laws import LAWS, get_law
-from ..scenario import (ANTI_WINDUP, BACKCALC_GAIN, DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, MATLAB_ODE23, MAX_STEPS,
-                        SOLVER_METHODS, Scenario)
+from ..laws import LAWS, get_law, law_file
+from ..scenario import (ANTI_WINDUP, DEFAULT_ATOL, DEFAULT_METHOD, DEFAULT_RTOL, MATLAB_ODE23,
+                        MAX_STEPS, SOLVER_METHODS, Scenario)
 from ..trajectories import TRAJECTORIES, trajectory_class
-from .console import Column, Console, ProgressBar, Table, format_number, laws_progress
-from .output import RECORD_NAME, RUN_STATUSES, FileWriter, OutputRun, versions
-from .stop import (EXIT_FAILED, EXIT_HANGUP, EXIT_INTERRUPTED, EXIT_OK,
-                   EXIT_TERMINATED, EXIT_USAGE, Interrupted, UsageError,
-                   run, run_quietly, signals_deferred)
+from .console import Console
+from .output import OutputRun
+from .stop import EXIT_FAILED, EXIT_OK, UsageError, run
 
 __all__ = [
-    # how a run ends (stop.py, output.py)
-    "EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED", "EXIT_TERMINATED",
-    "EXIT_HANGUP", "UsageError", "Interrupted", "run", "run_quietly", "signals_deferred",
-    "exit_status", "describe_exception", "warnings_for_users", "OutputRun", "FileWriter",
-    "RECORD_NAME", "RUN_STATUSES", "versions",
-    # where it talks (console.py)
-    "Console", "Table", "Column", "ProgressBar", "format_number", "laws_progress",
-    # argument types and names
-    "number_argument", "whole_argument", "positive_whole_argument",
-    "bounded_whole_argument", "program_name", "command_line",
-    # the option groups and their readers
-    "add_law_argument", "laws_from_args", "law_spec", "law_specs", "recorded_laws",
-    "without_law", "with_law",
-    "add_scenario_arguments", "scenario_from_args", "check_laws_fit", "scenario_for",
-    "torque_limit_argument", "law_param_argument",
-    "add_output_arguments", "check_output_arguments", "FORMATS",
-    "stability_warnings",
+    "command_main", "output_run", "finish", "exit_status", "warnings_for_users",
+    "warning_lines", "failure",
+    "number_argument", "whole_argument", "bounded_whole_argument", "name_value_argument",
+    "torque_limit_argument", "law_param_argument", "program_name", "command_line",
+    "add_law_argument", "laws_from_args", "law_spec", "recorded_laws", "without_law",
+    "with_law", "add_scenario_arguments", "scenario_from_args", "checked_input",
+    "check_laws_fit", "scenario_for", "stability_warnings", "add_output_arguments",
+    "check_output_arguments", "FORMATS",
 ]
 
 #: File formats of the figures.
 FORMATS = ("png", "pdf", "svg")
 
 
-def describe_exception(err):
-    """One line for an unexpected exception: its type, message and where it arose.
+# -- how a command runs -------------------------------------------------------------
 
-    For a failure inside a law of one's own (a ``KeyError`` in its
-    ``torque``, say), the file and line point at the student's code.
+def command_main(build_parser, run_command, argv=None, report_warnings=False):
+    """Run a command: ``run_command(args, parser, argv)`` inside :func:`~.stop.run`.
 
-    >>> try:
-    ...     {}["ddq_d"]
-    ... except KeyError as err:
-    ...     describe_exception(err).split(" (")[0]
-    "KeyError: 'ddq_d'"
+    Returns the exit status instead of raising :class:`SystemExit`, so that
+    a command can be called from Python and tests.  Python's warnings
+    (NumPy's, matplotlib's) are not for a student's terminal: what a user
+    must know a command reports itself.  With `report_warnings`, each
+    distinct warning is said once, in one line, at the end.
     """
-    text = str(err).strip().splitlines()
-    line = f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
-    frames = traceback.extract_tb(err.__traceback__)
-    if frames:
-        line += f" ({Path(frames[-1].filename).name}, line {frames[-1].lineno})"
-    return line
+    parser = build_parser()
+    with warnings_for_users() as caught:
+        if not report_warnings:
+            warnings.simplefilter("ignore")
+        status = run(parser, lambda args: run_command(args, parser, argv), argv)
+    Console(parser.prog).warn(*warning_lines(caught))
+    return status
+
+
+@contextlib.contextmanager
+def output_run(console, parser, argv, args, scenario, laws, details):
+    """The run's :class:`~.output.OutputRun` of ``args.out``, its notes said."""
+    with OutputRun(args.out, scenario, [law_spec(law) for law in laws],
+                   command_line(parser, argv), details) as out:
+        console.warn(*out.notes)
+        yield out
+
+
+def finish(console, out, since=0):
+    """Write the run's record; say the problems from the `since`-th on; its status."""
+    status = out.finish()
+    console.error(*out.writer.problems[since:])
+    return status
+
+
+def exit_status(status):
+    """The exit status for a run's final ``status`` (``"ok"``: 0, else 1)."""
+    return EXIT_OK if status == "ok" else EXIT_FAILED
 
 
 @contextlib.contextmanager
@@ -111,9 +103,16 @@ def warnings_for_users():
         yield caught
 
 
-def exit_status(status):
-    """The exit status for a run's final ``status`` (see :data:`RUN_STATUSES`)."""
-    return EXIT_OK if status == "ok" else EXIT_FAILED
+def warning_lines(caught, source=""):
+    """The distinct first lines of the warnings `caught` from a file named like `source`."""
+    lines = (str(w.message).strip().splitlines() for w in caught if source in str(w.filename))
+    return list(dict.fromkeys(text[0] for text in lines if text))
+
+
+def failure(law, what, err):
+    """One line for a failed simulation or analysis of `law`: ``law pid: the ... failed: ...``."""
+    return f"law {law.name}: the {what} failed: " + \
+        (str(err) if isinstance(err, SimulationError) else described(err))
 
 
 # -- argument types ----------------------------------------------------------------
@@ -147,21 +146,20 @@ def torque_limit_argument(text):
     return tuple(values * 2 if len(values) == 1 else values)
 
 
-def law_param_argument(text):
-    """argparse type: ``NAME=VALUE``, a law parameter's name and a finite number."""
-    name, equals, value = str(text).partition("=")
-    name = name.strip()
-    if not equals or not name.isidentifier():
-        raise argparse.ArgumentTypeError(f"give a law parameter as NAME=VALUE, got {text!r}")
-    return name, number_argument(value.strip())
+def name_value_argument(parse, value_word="VALUE"):
+    """argparse type: ``NAME=VALUE``, a law parameter's name and ``parse(VALUE)``."""
+    def parse_pair(text):
+        name, equals, value = str(text).partition("=")
+        name = name.strip()
+        if not equals or not name.isidentifier():
+            raise argparse.ArgumentTypeError(
+                f"give a law parameter as NAME={value_word}, got {text!r}")
+        return name, parse(value.strip())
+    return parse_pair
 
 
-def positive_whole_argument(text):
-    """argparse type: an int >= 1, or a one-line error."""
-    value = whole_argument(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
+#: argparse type: ``NAME=VALUE``, a law parameter's name and a finite number.
+law_param_argument = name_value_argument(number_argument)
 
 
 def bounded_whole_argument(low, high):
@@ -224,7 +222,8 @@ def laws_from_args(args, recorded=None):
     specs = args.law if args.law else (recorded or ["all"])
     laws, notes, loaded = [], [], {}
     for spec in specs:
-        key = _file_key(spec)
+        file = law_file(spec)   # the same file's law, however its path is written
+        key = None if file is None else (str(Path(file[0]).resolve()), file[1])
         if key is not None and key in loaded:  # the same file's law again
             notes.append(f"law {loaded[key].name} is named more than once; it runs once")
             continue
@@ -244,14 +243,6 @@ def laws_from_args(args, recorded=None):
     return laws, list(dict.fromkeys(notes))
 
 
-def _file_key(spec):
-    """``(resolved path, NAME)`` of a ``FILE.py:NAME`` spec, else None."""
-    path, colon, name = str(spec).strip().rpartition(":")
-    if not colon or not path.lower().endswith(".py"):
-        return None
-    return str(Path(path).resolve()), name
-
-
 def law_spec(law):
     """How a record names `law` so that it can be found again.
 
@@ -267,11 +258,6 @@ def law_spec(law):
             if value is law:
                 return f"{Path(path).resolve()}:{name}"
     return law.name
-
-
-def law_specs(laws):
-    """:func:`law_spec` of each of `laws`."""
-    return [law_spec(law) for law in laws]
 
 
 def without_law(law, result):
@@ -325,7 +311,7 @@ def recorded_laws(path):
         raise ParameterError("laws must be a non-empty list of law names",
                              field="laws", value=laws, source=str(path))
     for law in laws:
-        if _file_key(law) is not None:
+        if law_file(law) is not None:
             raise UsageError(f"{path} was run with the law file {law}; a record never runs "
                              f"a file you did not name: give --law {law} to run it again")
     try:
@@ -520,6 +506,16 @@ def scenario_from_args(args):
     if getattr(args, "param", None):
         scenario = scenario.replace(law_params={**scenario.law_params, **dict(args.param)})
     return scenario
+
+
+def checked_input(args):
+    """``(scenario, laws, notes)`` of the options, all checked before a file is written."""
+    check_output_arguments(args)
+    scenario = scenario_from_args(args)
+    recorded = recorded_laws(args.model) if args.model and not args.law else None
+    laws, notes = laws_from_args(args, recorded)
+    check_laws_fit(laws, scenario)
+    return scenario, laws, notes
 
 
 def check_laws_fit(laws, scenario):

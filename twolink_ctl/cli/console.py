@@ -193,24 +193,31 @@ class Console:
         except (OSError, ValueError):
             pass
 
-    def wrote(self, count, folder, seconds):
-        """The closing line of a command: ``wrote N files to FOLDER/ in S s``."""
+    def wrote(self, writer, folder, started):
+        """The closing line of a command: ``wrote N files to FOLDER/ in S s``.
+
+        `writer` is the run's :class:`~twolink_ctl.cli.output.FileWriter`,
+        `started` the :func:`time.perf_counter` at the start of the work.
+        """
+        count = len(writer.written)
         self.say(f"wrote {count} file{'s' if count != 1 else ''} to {folder}{os.sep} in "
-                 f"{seconds:.1f} s")
+                 f"{time.perf_counter() - started:.1f} s")
 
-    def warn(self, text):
-        """``prog: warning: text`` on stderr."""
-        if not self.quiet:
-            self._stderr(f"{self.prog}: warning: {text}")
+    def warn(self, *texts):
+        """``prog: warning: text`` on stderr, one line per text."""
+        for text in texts if not self.quiet else ():
+            self.line(f"{self.prog}: warning: {text}")
 
-    def error(self, text):
-        """``prog: error: text`` on stderr (also when quiet)."""
-        self._stderr(f"{self.prog}: error: {text}")
+    def error(self, *texts):
+        """``prog: error: text`` on stderr (also when quiet), one line per text."""
+        for text in texts:
+            self.line(f"{self.prog}: error: {text}")
 
-    def _stderr(self, line):
+    def line(self, text):
+        """`text` on stderr; nothing if stderr is gone (a terminal that hung up)."""
         self.progress.clear()
         with contextlib.suppress(OSError, ValueError):
-            print(line, file=sys.stderr, flush=True)
+            print(text, file=sys.stderr, flush=True)
 
 
 def silence_stdout():

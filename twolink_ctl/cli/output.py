@@ -3,13 +3,13 @@
 :class:`OutputRun` is the one place where a command touches its folder::
 
     with OutputRun(args.out, scenario, laws, command) as out:
-        out.write(out.path / "ct.csv", result.to_csv)
+        out.writer(out.path / "ct.csv", result.to_csv)
         out.outcome("ct", "ok")
         status = out.finish()
 
 - The folder (and missing parents) is created; if the command then ends
   with a usage error, the folders it created are removed again.
-- The folder belongs to one run at a time: an ``fcntl`` lock on
+- The folder belongs to one run at a time: a :mod:`filelock` lock on
   :data:`LOCK_NAME` in it.  A second run into a busy folder is a
   :class:`~twolink_ctl.cli.stop.UsageError` (exit 2) that writes nothing.
   A lock left by a run that was killed outright is stale (the kernel
@@ -37,14 +37,11 @@ import tempfile
 import time
 from pathlib import Path
 
+import filelock
+
 from .. import files
 from ..errors import ParameterError, first_line
 from .stop import UsageError, check_stop, signals_deferred
-
-try:
-    import fcntl
-except ImportError:  # not POSIX: folders are not locked
-    fcntl = None
 
 __all__ = ["OutputRun", "FileWriter", "LOCK_NAME", "RECORD_NAME", "RUN_STATUSES",
            "OUTCOMES", "versions"]
@@ -60,6 +57,9 @@ RUN_STATUSES = ("ok", "unstable", "diverged", "failed", "interrupted")
 
 # How much the folder probe writes [bytes]: room for a small file.
 _PROBE_BYTES = 4096
+
+# How long to try for the lock [s]: a busy folder is refused after it.
+_LOCK_RETRY = 0.1
 
 #: What a law's entry in ``run.json``'s ``outcomes`` may say.
 OUTCOMES = ("ok", "unstable", "diverged", "stopped", "failed")
@@ -160,6 +160,7 @@ class OutputRun:
         self.token = None
         self._created = []
         self._lock = None
+        self._stale = {}
         self._since = None
         self._previous_token = False   # the token before this run's: False until set
 
@@ -227,68 +228,57 @@ class OutputRun:
     # -- the lock ---------------------------------------------------------------
 
     def _acquire_lock(self):
-        if fcntl is None:
-            return
         lock_path = self.path / LOCK_NAME
-        while True:
-            fd = self._open_lock(lock_path)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                holder = _read_lock(fd)
-                os.close(fd)
-                raise UsageError(_busy_message(self.path, holder)) from None
-            except OSError as err:
-                os.close(fd)
-                if err.errno in (errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL):
-                    self.notes.append(f"cannot lock output folder {self.path} "
-                                      f"({err.strerror}); another run could write into it")
-                    return
-                raise self._unwritable(err) from None
-            # The run before may have removed the file between our open and
-            # our lock: then we hold a lock on nothing, and try again.
-            try:
-                same = os.path.samestat(os.fstat(fd), os.stat(lock_path, follow_symlinks=False))
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            os.close(fd)
-        self._lock = fd
-        self._take_over(_read_lock(fd))
+        # filelock opens the file without following a symbolic link (ELOOP)
+        # and leaves its text alone; _hold checks and writes it while it is
+        # held, and a failure there gives the lock back.  Its timeout lets it
+        # retry when the run before removed the file between our open and
+        # our lock.
+        lock = filelock.FileLock(lock_path, timeout=_LOCK_RETRY, thread_local=False,
+                                 on_acquired=self._hold)
+        try:
+            if not _plain_or_missing(lock_path):
+                raise self._not_plain()
+            lock.acquire()
+        except filelock.Timeout:
+            raise UsageError(_busy_message(self.path, _read_lock(lock_path))) from None
+        except OSError as err:
+            if err.errno == errno.ELOOP:
+                raise self._not_plain() from None
+            if err.errno in (errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL):
+                self.notes.append(f"cannot lock output folder {self.path} "
+                                  f"({err.strerror}); another run could write into it")
+                return
+            raise self._unwritable(err) from None
+        self._lock = lock
+        self._take_over(self._stale)
+
+    def _hold(self, fd):
+        """With the lock: refuse a linked file, read what the run before left, write ours.
+
+        A symbolic or hard link planted in its place would make the run
+        overwrite the file it points to, outside the folder.
+        """
+        stat = os.fstat(fd)
+        if not _stat.S_ISREG(stat.st_mode) or stat.st_nlink != 1:
+            raise self._not_plain()
+        self._stale = _lock_text(fd)
         record = json.dumps({"pid": os.getpid(), "token": self.token,
                              "started": time.strftime("%Y-%m-%d %H:%M:%S"),
                              "command": self.command})
         try:
             os.ftruncate(fd, 0)
-            os.pwrite(fd, record.encode() + b"\n", 0)
+            os.lseek(fd, 0, os.SEEK_SET)
+            os.write(fd, record.encode() + b"\n")
             # The file system's own clock: what is modified after this, in a
             # folder that only this run may write, is this run's.
             self._since = os.fstat(fd).st_mtime_ns
         except OSError as err:
-            self._release_lock()
             raise self._unwritable(err) from None
 
-    def _open_lock(self, lock_path):
-        """The lock file, opened for writing only if it is a plain file of the folder's.
-
-        A symbolic or hard link planted in its place would make the run
-        overwrite the file it points to, outside the folder.
-        """
-        try:
-            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK,
-                         0o666)
-        except OSError as err:
-            if err.errno != errno.ELOOP:
-                raise self._unwritable(err) from None
-            fd = None
-        if fd is not None:
-            stat = os.fstat(fd)
-            if _stat.S_ISREG(stat.st_mode) and stat.st_nlink == 1:
-                return fd
-            os.close(fd)
-        raise UsageError(f"output folder {str(self.path)!r}: {LOCK_NAME} is not a plain "
-                         "file of its own (a link?); remove it if no run is using the folder")
+    def _not_plain(self):
+        return UsageError(f"output folder {str(self.path)!r}: {LOCK_NAME} is not a plain "
+                          "file of its own (a link?); remove it if no run is using the folder")
 
     def _take_over(self, stale):
         """Remove the temporary files of a killed run that left its lock behind.
@@ -310,17 +300,13 @@ class OutputRun:
         if self._lock is None:
             return
         # Remove the file while still holding the lock; a run that opened
-        # it meanwhile sees that it is gone (the inode check) and retries.
+        # it meanwhile sees that it is gone (filelock checks the inode) and retries.
         with contextlib.suppress(OSError):
             os.unlink(self.path / LOCK_NAME)
-        os.close(self._lock)
+        self._lock.release()
         self._lock = None
 
-    # -- files and outcomes -------------------------------------------------------
-
-    def write(self, path, write):
-        """Write one file with ``write(path)``; False (and a problem noted) if it failed."""
-        return self.writer(path, write)
+    # -- outcomes -----------------------------------------------------------------
 
     def outcome(self, law, status, reason=None):
         """Note how the run of `law` (its name) ended: one of :data:`OUTCOMES`."""
@@ -427,14 +413,35 @@ def _json_safe(value):
     return value
 
 
-def _read_lock(fd):
+def _plain_or_missing(path):
+    try:
+        stat = os.lstat(path)
+    except FileNotFoundError:
+        return True
+    return _stat.S_ISREG(stat.st_mode) and stat.st_nlink == 1
+
+
+def _lock_text(fd):
     """What the lock file's holder wrote about itself ({} if nothing)."""
     try:
-        text = os.pread(fd, 4096, 0).decode("utf-8", "replace")
+        os.lseek(fd, 0, os.SEEK_SET)
+        text = os.read(fd, 4096).decode("utf-8", "replace")
         data = json.loads(text) if text.strip() else {}
     except (OSError, ValueError):
         return {}
     return data if isinstance(data, dict) else {}
+
+
+def _read_lock(path):
+    """:func:`_lock_text` of the lock file at `path`, never through a link."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | os.O_NONBLOCK)
+    except OSError:
+        return {}
+    try:
+        return _lock_text(fd)
+    finally:
+        os.close(fd)
 
 
 def _busy_message(path, holder):

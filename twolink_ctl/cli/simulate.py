@@ -28,9 +28,10 @@ from ..errors import SimulationError
 from ..files import atomic_writer
 from ..laws import get_law
 from . import common
-from .common import Column, Table, format_number
+from .console import Column, Console, Table, format_number, laws_progress
 from .drawing import draw_comparison, drawing_tasks
-from .stop import stops_at_once
+from .output import FileWriter
+from .stop import UsageError, stops_at_once
 from .workers import default_jobs, results_in_stages
 
 __all__ = ["build_parser", "main", "COMPARISON_COLUMNS", "comparison_rows",
@@ -253,7 +254,7 @@ class LawOutcome:
 
     result: object = None
     error: str | None = None
-    writer: common.FileWriter = field(default_factory=common.FileWriter)
+    writer: FileWriter = field(default_factory=FileWriter)
     solver_notes: list = field(default_factory=list)
 
 
@@ -277,8 +278,7 @@ def simulate_law(law, scenario, out, options, progress=None):
         except SimulationError as err:
             outcome.error = str(err)
         except Exception as err:  # noqa: BLE001 - e.g. a bug in a law of one's own
-            outcome.error = (f"law {law_object.name}: the simulation failed: "
-                             f"{common.describe_exception(err)}")
+            outcome.error = common.failure(law_object, "simulation", err)
         else:
             if len(result.t) == 0:
                 outcome.error = (f"law {law_object.name} diverged at t = 0 s, before "
@@ -286,7 +286,7 @@ def simulate_law(law, scenario, out, options, progress=None):
             else:
                 outcome.writer(Path(out) / f"{law_object.name}.csv", result.to_csv)
                 outcome.result = common.without_law(law, result)
-    outcome.solver_notes = solver_notes(caught)
+    outcome.solver_notes = common.warning_lines(caught, "scipy")   # e.g. a tolerance raised
     return outcome
 
 
@@ -302,16 +302,6 @@ def run_law(law, scenario, out, options, progress=None):
         for call, args in drawing_tasks(law, outcome.result, out, options):
             outcome.writer.extend(call(*args))
     return outcome
-
-
-def solver_notes(caught):
-    """scipy's warnings among `caught` (e.g. a tolerance raised), one line each."""
-    notes = []
-    for warning in caught:
-        text = str(warning.message).strip().splitlines()
-        if text and "scipy" in str(warning.filename) and text[0] not in notes:
-            notes.append(text[0])
-    return notes
 
 
 # -- the command ----------------------------------------------------------------------
@@ -363,30 +353,20 @@ def _describe(scenario, args, laws):
             f"{os.path.join(str(args.out), '')}")
 
 
-def _check_options(args):
-    common.check_output_arguments(args)
-    if args.show and args.no_plots:
-        raise common.UsageError("--show needs the figures; do not combine it with "
-                                "--no-plots")
-
-
 def _report(console, out, table, law, outcome):
     """Print one law's outcome and note it in the run; return its result or None."""
-    for note in outcome.solver_notes:
-        console.warn(f"law {law.name}: solver: {note}")
+    console.warn(*(f"law {law.name}: solver: {note}" for note in outcome.solver_notes))
     out.writer.extend(outcome.writer)
     if outcome.result is None:
         console.error(outcome.error)
         out.outcome(law.name, "failed", outcome.error)
         return None
-    result = outcome.result
-    result = common.with_law(law, result)
+    result = common.with_law(law, outcome.result)
     console.say(_row(table, result))
     limit = torque_limit_line(result)
     if limit:
         console.say(limit)
-    for problem in outcome.writer.problems:
-        console.error(f"law {law.name}: {problem}")
+    console.error(*(f"law {law.name}: {problem}" for problem in outcome.writer.problems))
     if result.status == "diverged":
         console.error(f"law {law.name} diverged at t = {result.diverged_at:.4g} s "
                       f"({result.divergence_reason}); the run up to then is in "
@@ -437,17 +417,14 @@ def run_command(args, parser, argv):
     Every check of the input happens before the output folder is taken,
     so a usage error writes nothing.
     """
-    console = common.Console(parser.prog, args.quiet)
-    _check_options(args)
-    scenario = common.scenario_from_args(args)
-    recorded = common.recorded_laws(args.model) if args.model and not args.law else None
-    laws, notes = common.laws_from_args(args, recorded)
-    common.check_laws_fit(laws, scenario)
-    for note in notes:
-        console.warn(note)
+    console = Console(parser.prog, args.quiet)
+    if args.show and args.no_plots:
+        common.check_output_arguments(args)
+        raise UsageError("--show needs the figures; do not combine it with --no-plots")
+    scenario, laws, notes = common.checked_input(args)
+    console.warn(*notes)
     for law in laws:
-        for note in common.stability_warnings(law, scenario):
-            console.warn(note)
+        console.warn(*common.stability_warnings(law, scenario))
     options = FileOptions.from_args(args)
     results = []
 
@@ -457,10 +434,7 @@ def run_command(args, parser, argv):
                                  if entry["status"] in ("failed", "stopped")),
                 "files": names}
 
-    with common.OutputRun(args.out, scenario, common.law_specs(laws),
-                          common.command_line(parser, argv), details) as out:
-        for note in out.notes:
-            console.warn(note)
+    with common.output_run(console, parser, argv, args, scenario, laws, details) as out:
         draws = options.plots or options.animate
         headless = _use_backend(args.show) if draws else True
         jobs, groups = _workers_for(args, laws, options)
@@ -491,7 +465,7 @@ def run_command(args, parser, argv):
         console.say(table.header())
         console.progress.restart()
         with results_in_stages(simulate_law, tasks, follow_up, jobs, draws=draws,
-                               progress=common.laws_progress(console, laws),
+                               progress=laws_progress(console, laws),
                                first_share=_SIMULATION_SHARE if draws else 1.0) as outcomes:
             for index, (law, (outcome, writers)) in enumerate(zip(laws, outcomes)):
                 if comparison.get("after") == index:
@@ -507,10 +481,8 @@ def run_command(args, parser, argv):
             out.writer.extend(comparison["writer"])
         if len(laws) > 1 and results:
             _write_comparison(results, out, options, figure="writer" not in comparison)
-        status = out.finish()
-        for problem in out.writer.problems[before:]:
-            console.error(problem)
-    console.wrote(len(out.writer.written), out.path, time.perf_counter() - started)
+        status = common.finish(console, out, before)
+    console.wrote(out.writer, out.path, started)
     if args.show and not args.no_plots:
         if headless:
             console.warn("--show: no interactive display here; the figures are "
@@ -525,19 +497,15 @@ def run_command(args, parser, argv):
 
 def _write_comparison(results, out, options, figure=True):
     """``comparison.csv`` and, with `figure` (unless drawn in the pool), its figure."""
-    out.write(out.path / "comparison.csv", lambda path: write_comparison_csv(results, path))
+    out.writer(out.path / "comparison.csv", lambda path: write_comparison_csv(results, path))
     if options.plots and figure:
         out.writer.extend(draw_comparison([result.law for result in results], results,
                                           out.path, options))
 
 
 def main(argv=None):
-    """Run the command line with `argv` (default ``sys.argv[1:]``).
-
-    Returns the exit status (see :mod:`twolink_ctl.cli.stop`) instead of
-    raising :class:`SystemExit`, so it can be called from Python and tests.
-    """
-    return common.run_quietly(build_parser, run_command, argv)
+    """Run the command line with `argv` (default ``sys.argv[1:]``); its exit status."""
+    return common.command_main(build_parser, run_command, argv)
 
 
 if __name__ == "__main__":

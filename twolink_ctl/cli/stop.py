@@ -20,9 +20,9 @@ a program that the signal killed.  Inside :func:`run`, each of the three
 signals raises :class:`Interrupted` in the main thread at the command's next
 step (:func:`check_stop`), so that the same clean-up runs for all of them:
 worker processes are stopped and joined, the run's temporary files removed,
-its record written (see :mod:`twolink_ctl.cli.output`).  A signal that the parent process set to be
-ignored (``nohup``, a background job of a non-interactive shell) stays
-ignored.
+its record written (see :mod:`twolink_ctl.cli.output`).  A signal that the
+parent process set to be ignored (``nohup``, a background job of a
+non-interactive shell) stays ignored.
 """
 
 from __future__ import annotations
@@ -31,22 +31,19 @@ import contextlib
 import signal
 import sys
 import threading
-import warnings
 
 from ..errors import ParameterError, SimulationError, first_line
 from ..forked import STOP_SIGNALS
-from .console import silence_stdout
+from .console import Console, silence_stdout
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_USAGE", "EXIT_INTERRUPTED",
            "EXIT_TERMINATED", "EXIT_HANGUP", "STOP_SIGNALS", "UsageError",
-           "Interrupted", "run", "signals_deferred", "check_stop", "stops_at_once",
-           "say_error"]
+           "Interrupted", "run", "signals_deferred", "check_stop", "stops_at_once"]
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 EXIT_INTERRUPTED = 128 + signal.SIGINT                       # 130
 EXIT_TERMINATED = 128 + signal.SIGTERM                       # 143
 EXIT_HANGUP = 128 + getattr(signal, "SIGHUP", 1)             # 129
-
 
 _WORDS = {"SIGINT": "interrupted", "SIGTERM": "terminated (SIGTERM)",
           "SIGHUP": "stopped: the terminal hung up (SIGHUP)"}
@@ -59,14 +56,8 @@ class UsageError(Exception):
 class Interrupted(KeyboardInterrupt):
     """A stop signal arrived; a :class:`KeyboardInterrupt` for SIGINT's sake.
 
-    Attributes
-    ----------
-    signum : int
-        The signal (SIGINT, SIGTERM or SIGHUP).
-    exit_status : int
-        ``128 + signum``.
-    words : str
-        What the command says about it: ``"interrupted"``, ...
+    ``signum`` is the signal, ``exit_status`` ``128 + signum``, ``words``
+    what the command says about it (``"interrupted"``, ...).
     """
 
     def __init__(self, signum=signal.SIGINT):
@@ -92,7 +83,7 @@ class _Stops:
     def __call__(self, signum, frame):
         if self.signum is None:
             self.signum = signum
-        if self.at_once and not self.deferring:
+        if self.at_once:
             self.check()
 
     def check(self):
@@ -106,7 +97,7 @@ _stops = _Stops()
 
 @contextlib.contextmanager
 def _stop_signals():
-    """Within the block, the stop signals are noted by a :class:`_Stops`.
+    """Within the block, the stop signals are noted by a new :class:`_Stops`.
 
     One set to SIG_IGN stays ignored; the previous handlers are put back
     after.  Outside the main thread (no handlers there) this does nothing.
@@ -168,16 +159,6 @@ def signals_deferred():
     _stops.check()
 
 
-def say_error(prog, text):
-    """``prog: error: text`` on stderr; silent if stderr is gone (a closed terminal)."""
-    _say(f"{prog}: error: {text}")
-
-
-def _say(line):
-    with contextlib.suppress(OSError, ValueError):
-        print(line, file=sys.stderr, flush=True)
-
-
 def run(parser, body, argv=None):
     """Parse `argv` with `parser`, call ``body(args)``, and map every ending to a status.
 
@@ -192,11 +173,11 @@ def run(parser, body, argv=None):
     is not an error.  No traceback reaches the user: any other exception (a
     bug) is ``prog: error: unexpected TYPE: message``, exit 1.
     """
+    console = Console(parser.prog)
     with _stop_signals() as stops:
         try:
             try:
-                args = parser.parse_args(argv)
-                return body(args)
+                return body(parser.parse_args(argv))
             finally:
                 # The body has ended: a signal now would only cut the
                 # message about its ending in half.
@@ -206,32 +187,17 @@ def run(parser, body, argv=None):
         except (ParameterError, UsageError) as err:
             with contextlib.suppress(OSError, ValueError):
                 parser.print_usage(sys.stderr)
-            say_error(parser.prog, err)
+            console.error(err)
             return EXIT_USAGE
         except SimulationError as err:
-            say_error(parser.prog, err)
+            console.error(err)
             return EXIT_FAILED
-        except Interrupted as stop:
-            _say(f"{parser.prog}: {stop.words}")
-            return stop.exit_status
-        except KeyboardInterrupt:
-            _say(f"{parser.prog}: interrupted")
-            return EXIT_INTERRUPTED
+        except KeyboardInterrupt as stop:
+            console.line(f"{parser.prog}: {getattr(stop, 'words', 'interrupted')}")
+            return getattr(stop, "exit_status", EXIT_INTERRUPTED)
         except BrokenPipeError:
             silence_stdout()
             return EXIT_OK
         except Exception as err:  # noqa: BLE001 - a bug still ends in one line
-            say_error(parser.prog, f"unexpected {type(err).__name__}: {first_line(err)}")
+            console.error(f"unexpected {type(err).__name__}: {first_line(err)}")
             return EXIT_FAILED
-
-
-def run_quietly(build_parser, run_command, argv=None):
-    """:func:`run` of a command whose Python warnings are not for the terminal.
-
-    NumPy's and matplotlib's warnings are not for a student's terminal;
-    what a user must know (the solver's advice) the command reports itself.
-    """
-    parser = build_parser()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return run(parser, lambda args: run_command(args, parser, argv), argv)

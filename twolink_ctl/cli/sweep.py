@@ -28,9 +28,11 @@ from .. import sweeps
 from ..errors import SimulationError, first_line
 from ..laws import get_law
 from ..parameters import Parameter, parameter_table
+from ..validation import suggest
 from . import common
-from .common import Column, Table, format_number
-from .stop import stops_at_once
+from .console import Column, Console, Table, format_number
+from .drawing import save_figure
+from .stop import UsageError, signals_deferred, stops_at_once
 from .workers import default_jobs
 
 __all__ = ["build_parser", "main", "parse_values", "sweep_figure", "DEFAULT_METRIC",
@@ -152,13 +154,9 @@ def parse_values(text):
 
 def _number(part, text):
     try:
-        value = float(part)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {part.strip()!r} in {text!r}") \
-            from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {part.strip()!r} in {text!r}")
-    return value
+        return common.number_argument(part.strip())
+    except argparse.ArgumentTypeError as err:
+        raise argparse.ArgumentTypeError(f"{err} in {text!r}") from None
 
 
 def _flag(name):
@@ -184,10 +182,6 @@ def _entry(name, law=None):
     return parameter_table(law).get(name) or Parameter(name, f"gains.{name}", name)
 
 
-def _unit(name, law=None):
-    return _entry(name, law).unit
-
-
 def _axis_label(name, law=None):
     entry = _entry(name, law)
     return f"{entry.symbol} [{entry.unit}]" if entry.unit else entry.symbol
@@ -201,15 +195,6 @@ def _typeset_powers(label):
 def _help(name):
     entry = _entry(name)
     return f"{entry.help} [{entry.unit}]" if entry.unit else entry.help
-
-
-def parse_law_param_values(text):
-    """``NAME=VALUES``: a law parameter's name and its values (:func:`parse_values`)."""
-    name, equals, values = str(text).partition("=")
-    name = name.strip()
-    if not equals or not name.isidentifier():
-        raise argparse.ArgumentTypeError(f"give a law parameter as NAME=VALUES, got {text!r}")
-    return name, parse_values(values)
 
 
 def _hyphenated(word):
@@ -232,8 +217,6 @@ class _Parser(argparse.ArgumentParser):
         self.own_options = []
 
     def parse_args(self, args=None, namespace=None):
-        from ..validation import suggest
-
         # --model_m2 (the CSV's column name) is --model-m2.
         args = [_hyphenated(word) for word in (sys.argv[1:] if args is None else args)]
         parsed, extra = self.parse_known_args(args, namespace)
@@ -271,7 +254,8 @@ def build_parser(prog=None):
     for name in sweeps.SWEEPABLE:
         own(swept, _flag(name), dest=name, type=parse_values, action=_GridValues,
             metavar="VALUES", default=argparse.SUPPRESS, help=_help(name))
-    own(swept, "--param", dest="param", type=parse_law_param_values, action=_GridValues,
+    own(swept, "--param", dest="param", type=common.name_value_argument(parse_values, "VALUES"),
+        action=_GridValues,
         metavar="NAME=VALUES", default=argparse.SUPPRESS,
         help="a parameter of the law's own (see the law's params), e.g. --param "
              "gamma=0.5:8:6; may be given more than once")
@@ -306,37 +290,23 @@ def build_parser(prog=None):
 def _grid(args):
     grid = getattr(args, "grid", None)
     if not grid:
-        raise common.UsageError(
+        raise UsageError(
             "give at least one parameter to sweep, e.g. --ki 0:2500:26 (sweepable: "
             + ", ".join(_flag(name) for name in sweeps.SWEEPABLE) + ")")
     return grid
 
 
-def _check_metric(args):
-    from ..validation import suggest
-
+def _check_options(args):
+    """The metric and the Dask options, before anything is read or written."""
     if args.metric not in METRICS:
-        raise common.UsageError(f"--metric: unknown metric {args.metric!r}"
-                                f"{suggest(args.metric, METRICS)} (allowed: "
-                                f"{', '.join(METRICS)})")
+        raise UsageError(f"--metric: unknown metric {args.metric!r}"
+                         f"{suggest(args.metric, METRICS)} (allowed: {', '.join(METRICS)})")
     if args.metric in _NEEDS_ANALYSIS and not args.analyze:
-        raise common.UsageError(f"--metric {args.metric} needs --analyze")
-
-
-def _check_metric_for(law, metric):
-    if metric == "ki_limit" and not law.integral_action:
-        raise common.UsageError(f"--metric ki_limit: law {law.name} has no integral action, "
-                                "so no Ki limit (choose a law that reads eps, or another "
-                                "metric)")
-
-
-def _check_dask_options(args):
-    if args.dask is None:
-        return
-    if not str(args.dask).strip():
-        raise common.UsageError("--dask needs the address of a scheduler (it was empty)")
-    if not args.dask_timeout > 0:
-        raise common.UsageError(f"--dask-timeout must be positive, got {args.dask_timeout:g}")
+        raise UsageError(f"--metric {args.metric} needs --analyze")
+    if args.dask is not None and not str(args.dask).strip():
+        raise UsageError("--dask needs the address of a scheduler (it was empty)")
+    if args.dask is not None and not args.dask_timeout > 0:
+        raise UsageError(f"--dask-timeout must be positive, got {args.dask_timeout:g}")
 
 
 def _dask_client(address, timeout):
@@ -349,7 +319,7 @@ def _dask_client(address, timeout):
     try:
         import distributed
     except ImportError:
-        raise common.UsageError("--dask needs dask.distributed, which is not installed: "
+        raise UsageError("--dask needs dask.distributed, which is not installed: "
                                 "pip install 'twolink_ctl[dask]'") from None
     # The cluster's own log lines (a lost connection, retries) are not for
     # the terminal: what matters comes back as one line.  These are the
@@ -377,8 +347,8 @@ def _dask_client(address, timeout):
                 made["client"].close(timeout=timeout)
         why = first_line(made["error"]) if "error" in made else \
             f"no answer in {format_number(timeout)} s"
-        raise common.UsageError(f"--dask {address}: no Dask scheduler answers there, or it "
-                                f"has no worker ({why})")
+        raise UsageError(f"--dask {address}: no Dask scheduler answers there, or it has no "
+                         f"worker ({why})")
     return made["client"]
 
 
@@ -412,9 +382,9 @@ def _values(result, metric):
 
 
 def _table(result, metric):
-    columns = [Column(name, f"[{_unit(name, result.law)}]" if _unit(name, result.law) else "",
-                      10, lambda row, n=name: format_number(row[n]))
-               for name in result.parameters]
+    units = {name: _entry(name, result.law).unit for name in result.parameters}
+    columns = [Column(name, f"[{units[name]}]" if units[name] else "", 10,
+                      lambda row, n=name: format_number(row[n])) for name in result.parameters]
     unit = METRICS[metric].rpartition(" [")[2].rstrip("]") if "[" in METRICS[metric] else ""
     columns += [Column(metric, f"[{unit}]" if unit else "", 12,
                        lambda row: format_number(row.get(metric, math.nan))),
@@ -449,24 +419,22 @@ def run_command(args, parser, argv):
     Every check of the input happens before the output folder is taken,
     so a usage error writes nothing.
     """
-    console = common.Console(parser.prog, args.quiet)
+    console = Console(parser.prog, args.quiet)
     common.check_output_arguments(args)
     grid = _grid(args)
-    _check_metric(args)
-    _check_dask_options(args)
+    _check_options(args)
     scenario = common.scenario_from_args(args)
     law = get_law(args.law)
-    _check_metric_for(law, args.metric)
+    if args.metric == "ki_limit" and not law.integral_action:
+        raise UsageError(f"--metric ki_limit: law {law.name} has no integral action, so no "
+                         "Ki limit (choose a law that reads eps, or another metric)")
     common.check_laws_fit([law], scenario)
     sweeps.sweep_points(grid, scenario, law)   # every point checked before any runs
     client = _dask_client(args.dask, args.dask_timeout) if args.dask else None
     where = {"jobs": args.jobs or (-1 if client is not None else default_jobs())}
     try:
-        with common.OutputRun(args.out, scenario, common.law_specs([law]),
-                              common.command_line(parser, argv),
-                              _record(args, grid, where)) as out:
-            for note in out.notes:
-                console.warn(note)
+        with common.output_run(console, parser, argv, args, scenario, [law],
+                               _record(args, grid, where)) as out:
             started = time.perf_counter()
             console.say(_describe(law, grid, scenario, args, where["jobs"], out.path))
             try:
@@ -481,15 +449,13 @@ def run_command(args, parser, argv):
             out.outcome(law.name, "failed" if bad else "ok",
                         f"{len(bad)} of {len(result)} points {bad[0]['status']}; first: "
                         f"{bad[0]['reason']}" if bad else None)
-            status = out.finish()
-            for problem in out.writer.problems:
-                console.error(problem)
+            status = common.finish(console, out)
     finally:
         if client is not None:
-            with common.signals_deferred(), \
+            with signals_deferred(), \
                     contextlib.suppress(OSError, TimeoutError, RuntimeError):
                 client.close(timeout=args.dask_timeout)
-    console.wrote(len(out.writer.written), out.path, time.perf_counter() - started)
+    console.wrote(out.writer, out.path, started)
     return common.exit_status(status)
 
 
@@ -509,7 +475,7 @@ def _sweep(console, law, grid, scenario, args, jobs, client):
     finally:
         console.progress.clear()
     if result.backend == "loky":   # joblib keeps loky's workers for the next sweep
-        with common.signals_deferred():
+        with signals_deferred():
             sweeps.stop_workers()
     return result
 
@@ -546,13 +512,10 @@ def _report(console, result, metric):
 
 
 def _write_files(out, result, args):
-    out.write(out.path / "sweep.csv", result.to_csv)
+    out.writer(out.path / "sweep.csv", result.to_csv)
     if not args.no_plots:
-        from ..plotting.style import save_figure
-
-        fig = sweep_figure(result, args.metric)
-        out.write(out.path / f"sweep.{args.format}",
-                  lambda path: save_figure(fig, path, format=args.format))
+        fig = sweep_figure(result, args.metric)   # drawn before the file is begun
+        save_figure(out.writer, lambda: fig, out.path / f"sweep.{args.format}", args.format)
 
 
 # -- the figure -----------------------------------------------------------------------------------
@@ -631,12 +594,8 @@ def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
 
 
 def main(argv=None):
-    """Run the command line with `argv` (default ``sys.argv[1:]``).
-
-    Returns the exit status (see :mod:`twolink_ctl.cli.stop`) instead of
-    raising :class:`SystemExit`, so it can be called from Python and tests.
-    """
-    return common.run_quietly(build_parser, run_command, argv)
+    """Run the command line with `argv` (default ``sys.argv[1:]``); its exit status."""
+    return common.command_main(build_parser, run_command, argv)
 
 
 if __name__ == "__main__":
