@@ -28,7 +28,7 @@ from .console import Console, laws_progress
 from .drawing import draw_analysis_figures
 from .output import FileWriter
 from .stop import UsageError
-from .workers import default_jobs, results_in_stages
+from .workers import default_jobs, figure_count, pool_size, results_in_stages
 
 __all__ = ["build_parser", "main", "write_reports", "MAX_TIMES", "MAX_POINTS"]
 
@@ -187,19 +187,6 @@ def _attempted(law, law_object, analyse):
 _ANALYSIS_SHARE = 0.35
 
 
-def _workers_for(args, laws):
-    """``(jobs, groups)``: worker processes, and parts each law's figures are drawn in."""
-    jobs = args.jobs or default_jobs()
-    if jobs == 1 or (len(laws) == 1 and args.no_plots):
-        return 1, 1
-    if args.no_plots:
-        return min(jobs, len(laws)), 1
-    from ..plotting import FIGURE_NAMES
-
-    groups = min(len(FIGURE_NAMES), max(2, -(-2 * jobs // len(laws))))
-    return min(jobs, len(laws) * groups), groups
-
-
 def run_command(args, parser, argv):
     """The body of the command: check, analyse, print, write."""
     console = Console(parser.prog, args.quiet)
@@ -222,7 +209,8 @@ def run_command(args, parser, argv):
             import matplotlib
 
             matplotlib.use("Agg")
-        jobs, groups = _workers_for(args, laws)
+        jobs, groups = pool_size(args.jobs or default_jobs(), len(laws),
+                                 figure_count(not args.no_plots, "FIGURE_NAMES"))
         parallel = jobs > 1
         # With fewer laws than workers, a worker would wait while a law's
         # simulation check runs: it is made beside the figures instead.

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import itertools
 import json
 import math
 import os
@@ -83,14 +84,9 @@ class FileWriter:
     """Writes files one by one; one that cannot be written is noted, not fatal.
 
     A folder in the way of one figure, or a full disk, costs that file (and
-    the message names it) while the others are still tried.  Picklable, so
-    a worker process can bring back what it wrote.
-
-    Attributes
-    ----------
-    written : list of Path
-    problems : list of str
-        ``"cannot write PATH: reason"``, one per file that failed.
+    :attr:`problems` gets ``"cannot write PATH: reason"``) while the others
+    are still tried; :attr:`written` lists the paths written.  Picklable,
+    so a worker process can bring back what it wrote.
     """
 
     def __init__(self):
@@ -120,48 +116,25 @@ class FileWriter:
 
 
 class OutputRun:
-    """One run's hold on its output folder, from its first file to its record.
+    """One run's hold on its output folder `path`, from its first file to its record.
 
-    Parameters
-    ----------
-    path : str or Path
-        The output folder.
-    scenario : Scenario
-        What the run simulates; recorded as ``"scenario"``.
-    laws : list of str
-        How the record names the laws, so that ``--model run.json`` finds
-        them again (:func:`twolink_ctl.cli.common.law_specs`).
-    command : list of str
-        The command line, as words.
-    details : callable, optional
-        ``details(files, status) -> dict``: the command's own keys of the
-        record (``files`` is the sorted list of file names written).  By
-        default ``{"files": files}``.
-
-    Attributes
-    ----------
-    path : Path
-    writer : FileWriter
-        What was written, and what failed.
-    notes : list of str
-        Things worth a warning (a stale lock taken over).
-    status : str or None
-        The run's status once the record is written.
+    `scenario`, `laws` (how the record names them, so that ``--model
+    run.json`` finds them again: :func:`~twolink_ctl.cli.common.law_spec`)
+    and `command` (the command line, as words) go into the record, and so
+    do the command's own keys, ``details(files, status) -> dict`` (`files`:
+    the sorted names written; by default ``{"files": files}``).  The
+    :attr:`writer` says what was written and what failed, :attr:`notes`
+    what is worth a warning (a stale lock taken over), :attr:`status` the
+    run's status once the record is written.
     """
 
     def __init__(self, path, scenario, laws, command, details=None):
         self.path = Path(path)
         self.scenario, self.laws, self.command = scenario, list(laws), list(command)
         self.details = details or (lambda names, status: {"files": names})
-        self.writer = FileWriter()
-        self.notes = []
-        self.outcomes = {}
-        self.status = None
-        self.token = None
-        self._created = []
-        self._lock = None
-        self._stale = {}
-        self._since = None
+        self.writer, self.notes, self.outcomes = FileWriter(), [], {}
+        self.status = self.token = self._lock = self._since = None
+        self._created, self._stale = [], {}
         self._previous_token = False   # the token before this run's: False until set
 
     # -- the folder -------------------------------------------------------------
@@ -187,22 +160,21 @@ class OutputRun:
 
     def _make_folder(self):
         if self.path.exists() and not self.path.is_dir():
-            raise UsageError(f"output folder {str(self.path)!r} is a file, not a folder")
-        missing = []
-        for folder in (self.path, *self.path.parents):
-            if folder.exists():
-                break
-            missing.append(folder)
+            raise self._not_a_folder()
+        missing = itertools.takewhile(lambda folder: not folder.exists(),
+                                      (self.path, *self.path.parents))
         try:
-            for folder in reversed(missing):
+            for folder in reversed(list(missing)):
                 folder.mkdir()
                 self._created.append(folder)
         except FileExistsError:
             if not self.path.is_dir():
-                raise UsageError(f"output folder {str(self.path)!r} is a file, "
-                                 "not a folder") from None
+                raise self._not_a_folder() from None
         except OSError as err:
             raise self._unwritable(err) from None
+
+    def _not_a_folder(self):
+        return UsageError(f"output folder {str(self.path)!r} is a file, not a folder")
 
     def _probe(self):
         # A nameless file with a little data in it: a folder we may not
@@ -237,8 +209,6 @@ class OutputRun:
         lock = filelock.FileLock(lock_path, timeout=_LOCK_RETRY, thread_local=False,
                                  on_acquired=self._hold)
         try:
-            if not _plain_or_missing(lock_path):
-                raise self._not_plain()
             lock.acquire()
         except filelock.Timeout:
             raise UsageError(_busy_message(self.path, _read_lock(lock_path))) from None
@@ -262,7 +232,7 @@ class OutputRun:
         stat = os.fstat(fd)
         if not _stat.S_ISREG(stat.st_mode) or stat.st_nlink != 1:
             raise self._not_plain()
-        self._stale = _lock_text(fd)
+        self._stale = _read_lock(self.path / LOCK_NAME)
         record = json.dumps({"pid": os.getpid(), "token": self.token,
                              "started": time.strftime("%Y-%m-%d %H:%M:%S"),
                              "command": self.command})
@@ -340,7 +310,6 @@ class OutputRun:
 
     def _write_record(self, ending=None):
         status = self.run_status(ending)
-        path = self.path / RECORD_NAME
         names = sorted({p.name for p in self.writer.written} | {RECORD_NAME})
         record = {"scenario": self.scenario.to_dict(), "laws": self.laws,
                   "versions": versions(), "command": self.command, "status": status}
@@ -353,7 +322,7 @@ class OutputRun:
             with files.atomic_writer(target) as stream:
                 stream.write(text + "\n")
 
-        self.status = status if self.writer(path, dump) else "failed"
+        self.status = status if self.writer(self.path / RECORD_NAME, dump) else "failed"
         return self.status
 
     def _adopt_unreported_files(self):
@@ -371,16 +340,12 @@ class OutputRun:
         except OSError:
             return
         for entry in entries:
-            name = entry.name
-            if name in known or name == LOCK_NAME or name.startswith(".") \
-                    or name == RECORD_NAME:
-                continue
-            try:
+            if entry.name in known or entry.name.startswith(".") or entry.name == RECORD_NAME:
+                continue   # the lock and temporary files start with "."
+            with contextlib.suppress(OSError):
                 if entry.is_file(follow_symlinks=False) and \
                         entry.stat(follow_symlinks=False).st_mtime_ns >= self._since:
-                    self.writer.written.append(self.path / name)
-            except OSError:
-                continue
+                    self.writer.written.append(self.path / entry.name)
 
     def __exit__(self, kind, error, traceback):
         usage = isinstance(error, (UsageError, ParameterError))
@@ -413,35 +378,18 @@ def _json_safe(value):
     return value
 
 
-def _plain_or_missing(path):
+def _read_lock(path):
+    """What the lock file's holder wrote about itself ({} if nothing), never through a link."""
     try:
-        stat = os.lstat(path)
-    except FileNotFoundError:
-        return True
-    return _stat.S_ISREG(stat.st_mode) and stat.st_nlink == 1
-
-
-def _lock_text(fd):
-    """What the lock file's holder wrote about itself ({} if nothing)."""
-    try:
-        os.lseek(fd, 0, os.SEEK_SET)
-        text = os.read(fd, 4096).decode("utf-8", "replace")
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | os.O_NONBLOCK)
+        try:
+            text = os.read(fd, 4096).decode("utf-8", "replace")
+        finally:
+            os.close(fd)
         data = json.loads(text) if text.strip() else {}
     except (OSError, ValueError):
         return {}
     return data if isinstance(data, dict) else {}
-
-
-def _read_lock(path):
-    """:func:`_lock_text` of the lock file at `path`, never through a link."""
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | os.O_NONBLOCK)
-    except OSError:
-        return {}
-    try:
-        return _lock_text(fd)
-    finally:
-        os.close(fd)
 
 
 def _busy_message(path, holder):

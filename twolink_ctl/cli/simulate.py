@@ -32,7 +32,7 @@ from .console import Column, Console, Table, format_number, laws_progress
 from .drawing import draw_comparison, drawing_tasks
 from .output import FileWriter
 from .stop import UsageError, stops_at_once
-from .workers import default_jobs, results_in_stages
+from .workers import default_jobs, figure_count, pool_size, results_in_stages
 
 __all__ = ["build_parser", "main", "COMPARISON_COLUMNS", "comparison_rows",
            "write_comparison_csv", "summary_table", "run_law", "simulate_law",
@@ -387,30 +387,6 @@ def _report(console, out, table, law, outcome):
 _SIMULATION_SHARE = 0.15
 
 
-def _workers_for(args, laws, options):
-    """``(jobs, groups)``: worker processes, and parts each law's figures are drawn in.
-
-    Windows (``--show``) belong to this process: then one law after
-    another, here.  Otherwise ``--jobs`` workers (default one per CPU),
-    no more than there is work for; each law's figures are split so that
-    every worker draws even for one law, in parts small enough for the
-    last ones to end together.
-    """
-    jobs = 1 if args.show else (args.jobs or default_jobs())
-    drawn = options.plots or options.animate
-    if jobs == 1 or (len(laws) == 1 and not drawn):
-        return 1, 1
-    groups = 0
-    if options.plots:
-        from .. import plotting
-
-        # At least three parts a law where there are several: the last
-        # part to end is then short, and so is the other worker's wait.
-        groups = min(len(plotting.FIGURES),
-                     max(2 if len(laws) == 1 else 3, -(-2 * jobs // len(laws))))
-    return min(jobs, len(laws) * max(1, groups + options.animate)), max(1, groups)
-
-
 def run_command(args, parser, argv):
     """The body of the command: check, simulate, print, write.
 
@@ -437,7 +413,12 @@ def run_command(args, parser, argv):
     with common.output_run(console, parser, argv, args, scenario, laws, details) as out:
         draws = options.plots or options.animate
         headless = _use_backend(args.show) if draws else True
-        jobs, groups = _workers_for(args, laws, options)
+        # Windows (--show) belong to this process: one law after another, here.
+        # At least three parts a law where there are several: the last part to
+        # end is then short, and so is the other worker's wait.
+        jobs, groups = pool_size(1 if args.show else (args.jobs or default_jobs()), len(laws),
+                                 figure_count(options.plots, "FIGURES"),
+                                 2 if len(laws) == 1 else 3, options.animate)
         parallel = jobs > 1
         tasks = [(common.law_spec(law) if parallel else law, common.scenario_for(law, scenario),
                   out.path, options) for law in laws]

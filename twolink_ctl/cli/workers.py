@@ -24,7 +24,7 @@ from .. import files
 from ..forked import WorkerPool
 from .stop import check_stop
 
-__all__ = ["results_in_stages", "default_jobs"]
+__all__ = ["results_in_stages", "default_jobs", "pool_size", "figure_count"]
 
 _slots = None   # in a worker: the shared progress of every task
 
@@ -38,6 +38,30 @@ def default_jobs():
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
         return os.cpu_count() or 1
+
+
+def figure_count(drawn, table):
+    """How many figures :mod:`twolink_ctl.plotting`'s `table` lists, 0 if none are `drawn`
+    (matplotlib is then not imported)."""
+    if not drawn:
+        return 0
+    from .. import plotting
+
+    return len(getattr(plotting, table))
+
+
+def pool_size(jobs, laws, figures, fewest_parts=2, more=0):
+    """``(jobs, parts)``: worker processes for `laws` laws, and the parts each
+    law's `figures` figures are drawn in (`more`: further tasks a law).
+
+    No more workers than there is work for; each law's figures are split so
+    that every worker draws even for one law, in parts small enough for the
+    last ones to end together.
+    """
+    if jobs == 1 or (laws == 1 and not figures and not more):
+        return 1, 1
+    parts = min(figures, max(fewest_parts, -(-2 * jobs // laws))) if figures else 0
+    return min(jobs, laws * max(1, parts + more)), max(1, parts)
 
 
 @contextlib.contextmanager
