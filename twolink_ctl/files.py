@@ -25,13 +25,14 @@ command, each file gets a token of its own.
 from __future__ import annotations
 
 import contextlib
+import csv
 import itertools
 import os
 import re
 import secrets
 from pathlib import Path
 
-__all__ = ["atomic_writer", "atomic_path", "new_run_token", "is_run_token",
+__all__ = ["atomic_writer", "atomic_path", "write_text", "write_csv", "new_run_token", "is_run_token",
            "set_run_token", "current_run_token", "temporaries", "remove_temporaries"]
 
 _token = None
@@ -141,3 +142,18 @@ def atomic_writer(path, mode="w", **open_kwargs):
         open_kwargs.setdefault("encoding", None if "b" in mode else "utf-8")
         with open(tmp, mode, **open_kwargs) as stream:
             yield stream
+
+
+def write_text(path, text):
+    """Write `text` to `path` (UTF-8), atomically."""
+    with atomic_writer(path) as stream:
+        stream.write(text)
+
+
+def write_csv(path, header, rows):
+    """Write `rows` (sequences of cells) under `header` to `path` as CSV, atomically."""
+    with atomic_writer(path, newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(header)
+        writer.writerows(rows)
+    return path

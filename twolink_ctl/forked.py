@@ -114,20 +114,13 @@ def _run(message, reducers):
 
 
 class WorkerPool:
-    """`processes` worker processes, forked now, for ``with`` block.
+    """`processes` worker processes, forked now, for a ``with`` block.
 
-    Parameters
-    ----------
-    processes : int
-        How many (the caller asks for no more than it has tasks for).
-    initializer : callable, optional
-        ``initializer(*initargs)`` runs in each worker as it starts.
-    reducers : dict, optional
-        ``{type: reduce function}`` (as in :mod:`copyreg`) for what travels
-        between the processes.
-
-    The block's end closes the pool and joins its workers once they have
-    finished; an exception (a stop signal, a failed task) kills them first.
+    ``initializer(*initargs)`` runs in each worker as it starts; `reducers`,
+    ``{type: reduce function}`` as in :mod:`copyreg`, say how what travels
+    between the processes is pickled.  The block's end closes the pool and
+    joins its workers once they have finished; an exception (a stop
+    signal, a failed task) kills them first.
 
     Examples
     --------
@@ -147,14 +140,13 @@ class WorkerPool:
             self._executor = concurrent.futures.ProcessPoolExecutor(
                 processes, mp_context=multiprocessing.get_context("fork"),
                 initializer=_start_worker, initargs=(initializer, initargs))
+            failure = None
             try:
                 # The first task forks every worker, before the executor
                 # starts its thread.
                 started = self.submit(int)
             except OSError as err:
                 failure = err
-            else:
-                failure = None
             self.workers = [p for p in multiprocessing.active_children() if p not in others]
         if failure is not None:
             self.stop()
@@ -174,11 +166,10 @@ class WorkerPool:
     def result(self, future, timeout=None):
         """The value of a future of :meth:`submit`, or a SimulationError if a worker died."""
         try:
-            value = future.result(timeout)
+            return pickle.loads(future.result(timeout))
         except concurrent.futures.process.BrokenProcessPool:
             raise SimulationError("a worker process ended unexpectedly (it was killed, or "
                                   "its work ended the process: os._exit?)") from None
-        return pickle.loads(value)
 
     def close(self):
         """Let the workers finish what they have, then join them."""

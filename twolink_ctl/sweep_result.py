@@ -6,14 +6,13 @@
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import ParameterError
-from .files import atomic_writer
+from .files import write_csv
 from .laws import Law
 from .scenario import Scenario
 from .validation import suggest
@@ -103,12 +102,8 @@ class SweepResult:
         The header is :attr:`columns`; floats are written with ``repr``
         (``nan`` where there is none), ``diverged`` as ``True``/``False``.
         """
-        with atomic_writer(path, newline="") as stream:
-            writer = csv.writer(stream)
-            writer.writerow(self.columns)
-            for row in self.rows:
-                writer.writerow([_cell(row[name]) for name in self.columns])
-        return path
+        return write_csv(path, self.columns,
+                         ([_cell(row[name]) for name in self.columns] for row in self.rows))
 
     def to_pandas(self):
         """The rows as a :class:`pandas.DataFrame` (needs pandas)."""

@@ -72,7 +72,7 @@ from .validation import finite_number, suggest
 
 __all__ = ["sweep", "SweepResult", "SWEEPABLE", "MAX_POINTS", "MAX_JOBS", "BACKENDS",
            "grid_points", "sweep_points", "run_point", "run_shipped_point", "stop_workers",
-           "backend_for"]
+           "backend_for", "metric_columns"]
 
 
 #: Parameters a sweep can vary: the gains, the real arm's numbers, the
@@ -239,7 +239,7 @@ def _diagram(token, law, scenario):
     return system
 
 
-def _metric_columns(result):
+def metric_columns(result):
     """``SimulationResult.metrics()`` flattened: a pair becomes name1, name2."""
     columns = {}
     for name, value in result.metrics().items():
@@ -303,7 +303,7 @@ def run_point(law, scenario, point, analyze=False, token=None):
         row.update(diverged=False, status="failed", diverged_at=math.nan, nfev=0,
                    reason=reason)
     else:
-        row.update(_metric_columns(result) if len(result.t) else {})
+        row.update(metric_columns(result) if len(result.t) else {})
         row.update(diverged=bool(result.diverged), status=result.status,
                    diverged_at=math.nan if result.diverged_at is None
                    else float(result.diverged_at), nfev=int(result.nfev or 0),

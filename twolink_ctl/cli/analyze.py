@@ -21,7 +21,7 @@ import warnings
 from pathlib import Path
 
 from .. import analysis, report
-from ..files import atomic_writer
+from ..files import write_text
 from ..laws import get_law
 from . import common
 from .console import Console, laws_progress
@@ -125,14 +125,9 @@ def write_reports(result, out, figures=(), write=None):
     markdown = result.to_markdown(figures=[Path(f).name for f in figures])
     written = []
     for path, content in ((json_path, text + "\n"), (md_path, markdown)):
-        if write(path, lambda target, content=content: _write_text(target, content)):
+        if write(path, lambda target, content=content: write_text(target, content)):
             written.append(path)
     return written
-
-
-def _write_text(path, text):
-    with atomic_writer(path) as stream:
-        stream.write(text)
 
 
 def analyse_law(law, scenario, times, at, simulation_check, progress=None):

@@ -98,8 +98,8 @@ def warnings_for_users():
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        warnings.simplefilter("ignore", DeprecationWarning)
-        warnings.simplefilter("ignore", PendingDeprecationWarning)
+        for kind in (DeprecationWarning, PendingDeprecationWarning):
+            warnings.simplefilter("ignore", kind)
         yield caught
 
 
@@ -208,16 +208,10 @@ def laws_from_args(args, recorded=None):
 
     Without ``--law``, the laws `recorded` (names from a run record) or,
     if None, every registered law in the registry's order.  ``all`` stands
-    for every registered law.  A law named twice runs once, with a note
-    in `notes`.
-
-    Raises
-    ------
-    ParameterError
-        For an unknown law, or a law file that cannot be loaded.
-    UsageError
-        For two different laws of the same name (their files would be
-        written over each other).
+    for every registered law.  A law named twice runs once, with a note in
+    `notes`.  ParameterError for an unknown law or a law file that cannot
+    be loaded; UsageError for two different laws of the same name (their
+    files would be written over each other).
     """
     specs = args.law if args.law else (recorded or ["all"])
     laws, notes, loaded = [], [], {}
@@ -286,15 +280,9 @@ def recorded_laws(path):
     None for a file that is not JSON, or has no ``"laws"``: a TOML model
     file names no laws.  Call it after :meth:`Scenario.from_file` has
     accepted the file, which reports any problem with reading it.  A record
-    never runs code: a law file it names is refused here, and runs only when
-    the user names it with ``--law``.
-
-    Raises
-    ------
-    ParameterError
-        If the record's ``laws`` is not a non-empty list of laws.
-    UsageError
-        If it names a law file (``FILE.py:NAME``).
+    never runs code: a law file it names is a UsageError, and runs only
+    when the user names it with ``--law``; ``laws`` that are not a
+    non-empty list of laws are a ParameterError.
     """
     path = Path(path)
     if path.suffix.lower() != ".json":
@@ -324,7 +312,7 @@ def recorded_laws(path):
 
 # -- the scenario --------------------------------------------------------------------------
 
-#: Trajectory options: destination -> (the kinds it belongs to, field, option).
+#: Trajectory options: destination -> (the kinds it belongs to, field).
 _TRAJECTORY_OPTIONS = {
     "amplitude": (("sinusoid",), "amplitude"),
     "period": (("sinusoid", "circle"), "period"),
@@ -457,23 +445,18 @@ def _trajectory(args, scenario):
     # (A trajectory in the tool's workspace is bound to the real arm's
     # links by the Scenario it goes into.)
     if isinstance(scenario.trajectory, cls):
-        if not fields:
-            return scenario.trajectory
-        return dataclasses.replace(scenario.trajectory, **fields)
+        return dataclasses.replace(scenario.trajectory, **fields) if fields else \
+            scenario.trajectory
     return cls(**fields)
 
 
 def scenario_from_args(args):
     """The scenario the options describe: the model file, then overrides.
 
-    Raises
-    ------
-    ParameterError
-        For a bad model file, an unknown trajectory kind or a value out of
-        its range.
-    UsageError
-        For options that contradict each other (``--matlab-ode23`` with
-        ``--method``, ``--radius`` for a sinusoid, an empty ``--model``).
+    ParameterError for a bad model file, an unknown trajectory kind or a
+    value out of its range; UsageError for options that contradict each
+    other (``--matlab-ode23`` with ``--method``, ``--radius`` for a
+    sinusoid, an empty ``--model``).
     """
     model = getattr(args, "model", None)
     if model is not None and not str(model).strip():

@@ -25,19 +25,10 @@ __all__ = ["Console", "Column", "Table", "ProgressBar", "format_number", "laws_p
 
 @dataclass(frozen=True)
 class Column:
-    """One column of a :class:`Table`.
-
-    Attributes
-    ----------
-    heading, unit : str
-        The two heading lines (e.g. ``"|tau1|"`` and ``"[N m]"``).
-    width : int
-        Room for a typical cell; a wider cell pushes the rest of its line
-        to the right, never into the next column.
-    cell : callable
-        ``cell(row) -> str``.
-    left : bool
-        Left-aligned (text) rather than right-aligned (numbers).
+    """One column of a :class:`Table`: its two heading lines (``"|tau1|"``,
+    ``"[N m]"``), the room for a typical cell (a wider one pushes the rest of
+    its line to the right, never into the next column), ``cell(row) -> str``,
+    and whether it is left-aligned (text) rather than right-aligned (numbers).
     """
 
     heading: str
@@ -64,15 +55,12 @@ class Table:
     pid   3e-300
     """
 
-    SEPARATOR = " "
-
     def __init__(self, columns):
         self.columns = list(columns)
 
     def _line(self, cells):
-        parts = [f"{text:<{c.width}}" if c.left else f"{text:>{c.width}}"
-                 for c, text in zip(self.columns, cells)]
-        return self.SEPARATOR.join(parts).rstrip()
+        return " ".join(f"{text:<{c.width}}" if c.left else f"{text:>{c.width}}"
+                        for c, text in zip(self.columns, cells)).rstrip()
 
     def header(self):
         """The two heading lines."""
@@ -87,21 +75,10 @@ class Table:
 class ProgressBar:
     """A one-line bar on a terminal: how far the simulated time has come.
 
-    It stays invisible for the first `delay` seconds (a short run needs no
-    bar), is drawn on standard error only when that is a terminal, and at
-    most every `interval` seconds.
-
-    Parameters
-    ----------
-    stream : file, optional
-        Default ``sys.stderr``.
-    delay, interval : float
-        [s] before the first drawing (default :attr:`DELAY`), and between
-        drawings.
-    clock : callable
-        Monotonic seconds (for tests).
-    enabled : bool, optional
-        Default: whether `stream` is a terminal.
+    It stays invisible for the first `delay` seconds (default
+    :attr:`DELAY`: a short run needs no bar), is drawn on `stream` (standard
+    error) only when it is `enabled` (by default: when that is a terminal),
+    and at most every `interval` seconds of `clock`.
     """
 
     #: Default `delay` [s]: a run shorter than this shows no bar.
@@ -110,14 +87,10 @@ class ProgressBar:
     def __init__(self, stream=None, delay=None, interval=0.1, clock=time.monotonic,
                  enabled=None):
         self.stream = sys.stderr if stream is None else stream
-        if enabled is None:
-            enabled = _is_terminal(self.stream)
-        self.enabled = enabled
+        self.enabled = _is_terminal(self.stream) if enabled is None else enabled
         self.delay = self.DELAY if delay is None else delay
         self.interval, self.clock = interval, clock
-        self.started = clock()
-        self._drawn_at = None
-        self.visible = False
+        self.started, self._drawn_at, self.visible = clock(), None, False
 
     def restart(self):
         """Count the delay from now (the start of the long part of a command)."""
@@ -125,12 +98,9 @@ class ProgressBar:
 
     def update(self, fraction, label=""):
         """Show `fraction` (0 to 1) done, with `label` after the bar."""
-        if not self.enabled:
-            return
         now = self.clock()
-        if now - self.started < self.delay:
-            return
-        if self._drawn_at is not None and now - self._drawn_at < self.interval:
+        if not self.enabled or now - self.started < self.delay or \
+                (self._drawn_at is not None and now - self._drawn_at < self.interval):
             return
         self._drawn_at = now
         fraction = min(max(float(fraction), 0.0), 1.0) if math.isfinite(fraction) else 0.0
@@ -165,14 +135,9 @@ def _is_terminal(stream):
 class Console:
     """A command's voice: results on stdout, the rest on stderr.
 
-    Parameters
-    ----------
-    prog : str
-        The command's name, at the start of warnings and errors.
-    quiet : bool
-        Print nothing but errors (no results, warnings or progress bar).
-
-    A closed standard output (``... | head``) silences the results but
+    `prog` (the command's name) begins its warnings and errors; `quiet`
+    prints nothing but errors (no results, warnings or progress bar).  A
+    closed standard output (``... | head``) silences the results but
     does not stop the run; a closed standard error (a terminal that hung
     up) silences everything.
     """

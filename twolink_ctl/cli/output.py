@@ -318,9 +318,8 @@ class OutputRun:
         record.update(self.details(names, status))
 
         def dump(target):
-            text = json.dumps(_json_safe(record), indent=2, allow_nan=False)
-            with files.atomic_writer(target) as stream:
-                stream.write(text + "\n")
+            files.write_text(target, json.dumps(_json_safe(record), indent=2,
+                                                allow_nan=False) + "\n")
 
         self.status = status if self.writer(self.path / RECORD_NAME, dump) else "failed"
         return self.status

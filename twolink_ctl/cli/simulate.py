@@ -13,7 +13,6 @@ statuses are those of :mod:`twolink_ctl.cli.stop`.
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import os
 import sys
@@ -25,8 +24,9 @@ import numpy as np
 
 from .. import report, simulation
 from ..errors import SimulationError
-from ..files import atomic_writer
+from ..files import write_csv
 from ..laws import get_law
+from ..sweeps import metric_columns
 from . import common
 from .console import Column, Console, Table, format_number, laws_progress
 from .drawing import draw_comparison, drawing_tasks
@@ -192,29 +192,17 @@ def torque_limit_line(result):
 
 
 def comparison_rows(results):
-    """``comparison.csv`` as a list of dicts, one per law."""
-    rows = []
-    for result in results:
-        m = result.metrics()
-        rows.append({
-            "law": result.law.name, "max_error": m["max_error"],
-            "max_error_last_half": m["max_error_last_half"],
-            "rms_error": m["rms_error"], "final_error": m["final_error"],
-            "peak_torque1": m["peak_torque"][0], "peak_torque2": m["peak_torque"][1],
-            "method": result.scenario.method, "rtol": result.scenario.rtol,
-            "atol": result.scenario.atol, "nfev": result.nfev,
-            "wall_time": round(result.wall_time, 4),
-            "diverged_at": "" if result.diverged_at is None else result.diverged_at,
-        })
-    return rows
+    """``comparison.csv`` as a list of dicts, one per law (:data:`COMPARISON_COLUMNS`)."""
+    return [{"law": r.law.name, **metric_columns(r), "method": r.scenario.method,
+             "rtol": r.scenario.rtol, "atol": r.scenario.atol, "nfev": r.nfev,
+             "wall_time": round(r.wall_time, 4),
+             "diverged_at": "" if r.diverged_at is None else r.diverged_at} for r in results]
 
 
 def write_comparison_csv(results, path):
     """Write the summary of `results` to `path` (atomically)."""
-    with atomic_writer(path, newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=COMPARISON_COLUMNS)
-        writer.writeheader()
-        writer.writerows(comparison_rows(results))
+    write_csv(path, COMPARISON_COLUMNS,
+              ([row[name] for name in COMPARISON_COLUMNS] for row in comparison_rows(results)))
     return Path(path)
 
 
@@ -238,19 +226,9 @@ class FileOptions:
 
 @dataclass
 class LawOutcome:
-    """What the work on one law produced (picklable: it may come from a worker).
-
-    Attributes
-    ----------
-    result : SimulationResult or None
-        None if the simulation failed (see `error`).
-    error : str or None
-        One-line message of a failed simulation.
-    writer : FileWriter
-        The files written for this law, and those that could not be.
-    solver_notes : list of str
-        The solver's warnings, one line each.
-    """
+    """What the work on one law produced (picklable: it may come from a worker):
+    its result, or None and the `error` in one line; the files written for it
+    and those that could not be; the solver's warnings, one line each."""
 
     result: object = None
     error: str | None = None

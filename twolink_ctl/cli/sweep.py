@@ -198,11 +198,8 @@ def _help(name):
 
 
 def _hyphenated(word):
-    word = str(word)
-    if not word.startswith("--model_"):
-        return word
-    flag, equals, value = word.partition("=")
-    return flag.replace("_", "-") + equals + value
+    flag, equals, value = str(word).partition("=")
+    return flag.replace("_", "-") + equals + value if flag.startswith("--model_") else str(word)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -255,8 +252,7 @@ def build_parser(prog=None):
         own(swept, _flag(name), dest=name, type=parse_values, action=_GridValues,
             metavar="VALUES", default=argparse.SUPPRESS, help=_help(name))
     own(swept, "--param", dest="param", type=common.name_value_argument(parse_values, "VALUES"),
-        action=_GridValues,
-        metavar="NAME=VALUES", default=argparse.SUPPRESS,
+        action=_GridValues, metavar="NAME=VALUES", default=argparse.SUPPRESS,
         help="a parameter of the law's own (see the law's params), e.g. --param "
              "gamma=0.5:8:6; may be given more than once")
     runs = parser.add_argument_group("running")

@@ -69,34 +69,19 @@ def results_in_stages(function, tasks, follow_up, jobs=1, *, draws=False, progre
                       first_share=0.5, reducers=None):
     """Yield ``(outcome, values)`` for each task, in order: its outcome, then more work on it.
 
-    Parameters
-    ----------
-    function : callable
-        The first stage: ``function(*task, progress=report)`` gives the
-        task's outcome; ``report(t, tf)`` tells how far it has come
-        (simulated time `t` of `tf` [s]).
-    tasks : list of tuple
-        The positional arguments of each first-stage call (picklable).
-    follow_up : callable
-        ``follow_up(index, outcome)`` gives the further work on the outcome
-        of task `index`, a list of ``(callable, args)``; their values, in
-        that order, are the task's `values`.  Called in this process as
-        soon as the outcome is in.
-    jobs : int
-        With more than one (and where forking is possible), a pool of
-        `jobs` worker processes runs every stage (the follow-ups of a task
-        start while other tasks are still in their first stage); else
-        everything runs here, one task after another.
-    draws : bool
-        The workers draw figures: give them matplotlib's file-only backend.
-    progress : callable, optional
-        ``progress(fractions)``, each task's fraction done (0 to 1).
-    first_share : float
-        The share of a task's work in its first stage, for `progress`; the
-        rest is spread evenly over its follow-ups.
-    reducers : dict, optional
-        How objects that pickle cannot take travel between the processes
-        (:class:`~twolink_ctl.forked.WorkerPool`).
+    ``function(*task, progress=report)`` gives a task's outcome (`tasks`
+    are picklable tuples; ``report(t, tf)`` tells how far it has come, at
+    simulated time `t` of `tf` [s]).  ``follow_up(index, outcome)``, called
+    here as soon as the outcome is in, gives the further work on it, a list
+    of ``(callable, args)`` whose values, in order, are the task's `values`.
+    With `jobs` above one (where forking is possible) a pool of that many
+    worker processes runs every stage, a task's follow-ups starting while
+    others are still in their first stage; else everything runs here, one
+    task after another.  With `draws` the workers get matplotlib's
+    file-only backend.  ``progress(fractions)`` gets each task's fraction
+    done, of which `first_share` is its first stage, the rest spread over
+    its follow-ups.  `reducers` say how objects that pickle cannot take
+    travel (:class:`~twolink_ctl.forked.WorkerPool`).
 
     Examples
     --------
