@@ -125,9 +125,7 @@ def _inside(box, page):
             and page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1)
 
 
-@pytest.mark.parametrize("direct_title", [False, True])
-def test_the_margin_layout_keeps_every_label_legend_and_title_on_the_page(direct_title,
-                                                                           tmp_path):
+def test_the_layout_keeps_every_label_legend_and_title_on_the_page(tmp_path):
     """A 2 x 2 grid with wide tick labels, legends beside and below, a long title."""
     fig, axes = style.new_figure(2, 2, size=(9.0, 6.0))
     for k, ax in enumerate(axes):
@@ -138,11 +136,7 @@ def test_the_margin_layout_keeps_every_label_legend_and_title_on_the_page(direct
         ax.set_title(f"panel {k}\nin two lines")
     style.legend_outside(axes[1])
     style.legend_outside(axes[2], "below")
-    title = "A figure title\nof two lines\nand a third"
-    if direct_title:
-        fig.suptitle(title)
-    else:
-        style.set_suptitle(fig, title)
+    fig.suptitle("A figure title\nof two lines\nand a third")
     style.save_figure(fig, tmp_path / "grid.png")
     renderer = fig.canvas.get_renderer()
     page = fig.bbox
@@ -158,10 +152,9 @@ def test_the_margin_layout_keeps_every_label_legend_and_title_on_the_page(direct
                 overlap_y = min(box.y1, other.y1) - max(box.y0, other.y0)
                 assert overlap_x <= 1 or overlap_y <= 1, (k, j)
     top_of_axes = max(frame.y1 for frame in frames)
-    if not direct_title:
-        assert fig._suptitle.get_window_extent(renderer).y0 >= top_of_axes
+    assert fig.get_suptitle() and fig._suptitle.get_window_extent(renderer).y0 >= top_of_axes
     # The layout engine is back after saving, for a later draw or save.
-    assert isinstance(fig.get_layout_engine(), style.MarginLayout)
+    assert isinstance(fig.get_layout_engine(), matplotlib.layout_engine.ConstrainedLayoutEngine)
 
 
 def test_a_run_stopped_by_its_budget_says_so_and_ends_its_time_axis_there():

@@ -4,7 +4,6 @@
 module              what it holds
 ==================  ===========================================================
 :mod:`.style`       the palette (joints, laws), titles, making and saving figures
-:mod:`.layout`      the layout engine of the grids of axes (cheap to run)
 :mod:`.formulas`    one mathtext parser shared by every figure of a process
 :mod:`.run`         the figures of one simulation run and :func:`save_run_figures`
 :mod:`.compare`     several runs on shared axes, labelled by what differs

@@ -30,9 +30,8 @@ import numpy as np
 
 from ..analysis.ki_limit import KI_LIMIT_METHOD
 from ..report.text import format_number
-from .layout import figure_legend_below
 from .style import (JOINT_STYLES, checked_figure_names, log_axis, new_figure, save_figure,
-                    scenario_note, set_suptitle, styled, wrap_list)
+                    scenario_note, styled, wrap_list)
 
 __all__ = ["pole_map", "bode_figure", "nyquist_figure", "margins_figure",
            "ki_sweep_figure", "save_analysis_figures", "save_figures", "FIGURE_NAMES",
@@ -90,8 +89,7 @@ def pole_map(analysis):
     shows.
     """
     along, rest = _frozen(analysis), analysis.rest
-    # The colorbar in a narrow column of its own: the grid's layout engine
-    # places it with the other axes, measuring only its labels.
+    # The colorbar in a narrow column of the grid, laid out with the other axes.
     fig, (whole, zoom, bar) = new_figure(1, 3, size=(12, 5.2),
                                          width_ratios=(1.25, 1, _COLORBAR_WIDTH))
     times = np.concatenate([np.full(len(p), point.t)
@@ -134,8 +132,8 @@ def pole_map(analysis):
         shown += f" {'+' if dominant.imag > 0 else '-'} {abs(dominant.imag):.4g}j"
     zoom.set_title(f"zoom on the dominant pole near {shown}")
     fig.colorbar(cloud, cax=bar, label="time $t_k$ [s]")
-    set_suptitle(fig, _title(analysis, f"closed-loop poles, frozen time and at rest "
-                                       f"({along.verdict})"))
+    fig.suptitle(_title(analysis, f"closed-loop poles, frozen time and at rest "
+                                  f"({along.verdict})"))
     return fig
 
 
@@ -237,7 +235,7 @@ def bode_figure(analysis):
     subtitle = (f"joints 1 and 2: {texts[0]}" if texts[0] == texts[1] else
                 "\n".join(f"joint {j + 1}: {t}" for j, t in enumerate(texts)))
     magnitude.set_title(subtitle, fontsize=9)
-    set_suptitle(fig, _title(analysis, f"loop at the torques, {margins.point.label}"))
+    fig.suptitle(_title(analysis, f"loop at the torques, {margins.point.label}"))
     magnitude.legend(loc="upper right")
     phase.set_ylabel("phase [deg]")
     magnitude.set_ylabel("|L(jω)| [dB]")
@@ -259,7 +257,7 @@ def _nyquist_legend(fig):
                        label="ω < 0 (mirror image)"),
                 Line2D([], [], color="0.25", linestyle=_POSITIVE_FREQUENCIES[1],
                        label="large arcs, scaled down")]
-    return figure_legend_below(fig, handles=handles, ncols=5)
+    return fig.legend(handles=handles, ncols=5, loc="outside lower center")
 
 
 @styled
@@ -322,8 +320,8 @@ def _nyquist_figure(analysis):
         else:
             ax.set_title("whole contour: solid ω > 0, dashed ω < 0, dotted arcs scaled")
     _nyquist_legend(fig)
-    set_suptitle(fig, _title(analysis,
-                             f"Nyquist plot of each joint's loop, {margins.point.label}"))
+    fig.suptitle(_title(analysis,
+                        f"Nyquist plot of each joint's loop, {margins.point.label}"))
     return fig
 
 

@@ -35,7 +35,7 @@ from matplotlib.animation import AbstractMovieWriter
 
 from ..dynamics import elbow_position, tool_position
 from ..files import atomic_path
-from .style import (DESIRED_STYLE, DPI, TOOL_STYLE, figure_title, new_figure, set_suptitle,
+from .style import (DESIRED_STYLE, DPI, TOOL_STYLE, figure_title, new_figure,
                     sparse_ticks)
 
 __all__ = ["arm_animation", "save_arm_gif", "frame_indices", "GifWriter", "DEFAULT_FPS",
@@ -187,7 +187,7 @@ class _Stage:
         clock = whole.text(0.03, 0.96, "", transform=whole.transAxes, va="top",
                            fontsize=13, family="monospace",
                            bbox={"facecolor": "white", "edgecolor": "0.7", "alpha": 0.9})
-        set_suptitle(fig, figure_title("Two-link arm", result))
+        fig.suptitle(figure_title("Two-link arm", result))
         self.fig, self.artists, self.clock = fig, artists, clock
 
     def draw(self, k):

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from .style import (TIME_LABEL, describe_changes, distinct_styles, end_time,
-                    legend_outside, log_axis, new_figure, relevant_changes, set_suptitle,
+                    legend_outside, log_axis, new_figure, relevant_changes,
                     sparse_ticks, styled, wrap_list)
 
 __all__ = ["comparison_errors_figure", "run_labels", "run_styles", "shared_changes",
@@ -193,5 +193,5 @@ def comparison_errors_figure(results, log=None, labels=None):
     common = describe_changes(shared_changes(results))
     if common:
         title += "\n" + "\n".join(wrap_list(f"every run, not Example 3.4-1: {common}"))
-    set_suptitle(fig, title)
+    fig.suptitle(title)
     return fig

@@ -48,7 +48,7 @@ from ..dynamics import mass_matrix, nonlinear_torque
 from .states import has_law_states, law_states_figure
 from .style import (DESIRED_STYLE, JOINT_STYLES, TIME_LABEL, TOOL_STYLE, checked_figure_names,
                     end_time, figure_title, legend_outside, log_axis, new_figure, new_figure_3d,
-                    save_figure, set_suptitle, sparse_ticks, styled)
+                    save_figure, sparse_ticks, styled)
 
 __all__ = [
     "FIGURES", "angles_figure", "velocities_figure", "phase_figure",
@@ -263,7 +263,7 @@ def velocities_figure(result):
         _time_axis(ax, result)
         legend_outside(ax)
     axes[0].set_xlabel("")
-    set_suptitle(fig, figure_title("Joint velocities", result))
+    fig.suptitle(figure_title("Joint velocities", result))
     return fig
 
 
@@ -291,7 +291,7 @@ def phase_figure(result):
         sparse_ticks(ax.xaxis, 5)
         sparse_ticks(ax.yaxis, 6)
         legend_outside(ax, "below")
-    set_suptitle(fig, figure_title("Phase planes", result))
+    fig.suptitle(figure_title("Phase planes", result))
     return fig
 
 
@@ -514,7 +514,7 @@ def summary_figure(result):
     sparse_ticks(path.xaxis, 4)
     legend_outside(path, "center left")
 
-    set_suptitle(fig, f"{figure_title('Summary', result)}\n"
+    fig.suptitle(f"{figure_title('Summary', result)}\n"
                  f"{result.law.formula}\n{_metrics_text(result)}")
     return fig
 
