@@ -240,7 +240,10 @@ def _state_space_margins(a, b, c, d):
         return complex(c @ np.linalg.solve(1j * w * np.eye(len(a)) - a, b) + d)
 
     omega = np.logspace(-3, 4, 20001)
-    values = np.array([response(w) for w in omega])
+    # response(w) at every w of the grid, in one batched solve.
+    shifted = 1j * omega[:, None, None] * np.eye(len(a)) - a
+    values = np.linalg.solve(shifted, np.broadcast_to(b, (len(omega), len(b)))[..., None])
+    values = values[..., 0] @ c + d
     phase_margins, gain_margins = [], []
     magnitude = np.abs(values) - 1
     for k in np.flatnonzero(np.sign(magnitude[:-1]) != np.sign(magnitude[1:])):
@@ -312,7 +315,8 @@ def test_structured_singular_value_equals_the_scaled_singular_value(rng):
     matrices = rng.normal(size=(8, 2, 2)) + 1j * rng.normal(size=(8, 2, 2))
     d = np.exp(np.linspace(-6, 6, 4001))
     for matrix, mu in zip(matrices, _structured_singular_value(matrices)):
-        scaled = [np.linalg.norm(matrix * np.array([[1, x], [1 / x, 1]]), 2) for x in d]
+        scaling = np.stack([np.ones_like(d), d, 1 / d, np.ones_like(d)], axis=-1)
+        scaled = np.linalg.norm(matrix * scaling.reshape(-1, 2, 2), 2, axis=(1, 2))
         assert mu == pytest.approx(min(scaled), rel=1e-5)
         assert mu <= min(scaled) * (1 + 1e-12)
 
