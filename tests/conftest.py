@@ -1,3 +1,6 @@
+import contextlib
+import importlib
+import io
 import os
 import signal
 
@@ -30,3 +33,31 @@ def default_results():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
+
+
+def run_command(command, *argv):
+    """``python -m twolink_ctl.COMMAND ARGV`` as its ``main(argv)`` in this process:
+    ``(status, stdout, stderr)``.
+
+    For tests of what a command prints, writes and exits with; what only a
+    process of its own shows (signals, the entry point, a fresh import) is
+    tested on one.  The stop signals' handlers and the working folder, which
+    a command may change, are put back, whatever happens.
+    """
+    main = importlib.import_module(f"twolink_ctl.cli.{command}").main
+    stops = [s for s in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, s)]
+    handlers = {name: signal.getsignal(getattr(signal, name)) for name in stops}
+    folder = os.getcwd()
+    out, err = io.StringIO(), io.StringIO()
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                status = main([str(a) for a in argv])
+            except SystemExit as exit:
+                status = exit.code
+    finally:
+        os.chdir(folder)
+        for name, handler in handlers.items():
+            if signal.getsignal(getattr(signal, name)) is not handler:
+                signal.signal(getattr(signal, name), handler)
+    return status, out.getvalue(), err.getvalue()

@@ -6,7 +6,7 @@ blocks, the wiring, the compiled evaluation and the law API it checks.
 """
 
 import json
-import subprocess
+import re
 import sys
 from pathlib import Path
 
@@ -16,6 +16,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import twolink_ctl as tc
+from conftest import run_command
 from twolink_ctl.analysis import Linearizer
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -115,21 +116,17 @@ def test_a_law_parameter_set_by_every_route_gives_the_same_run(tmp_path):
     assert by_grid.rows[0]["max_error"] == pytest.approx(
         by_keyword.metrics()["max_error"], rel=1e-12)
     out = tmp_path / "cli"
-    done = subprocess.run(
-        [sys.executable, "-m", "twolink_ctl.simulate", "--law", FILTERED, "--param",
-         "T_f=0.002", "--tf", "3", "--samples", "301", "--out", str(out), "--no-plots"],
-        capture_output=True, text=True, cwd=tmp_path)
-    assert done.returncode == 0, done.stderr
+    status, _, stderr = run_command("simulate", "--law", FILTERED, "--param", "T_f=0.002",
+                                    "--tf", "3", "--samples", "301", "--out", out, "--no-plots")
+    assert status == 0, stderr
     columns = np.loadtxt(out / "pd-filtered.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(columns[:, 1:3].T, by_keyword.q, rtol=0, atol=1e-13)
     record = json.loads((out / "run.json").read_text())
     assert record["scenario"]["gains"]["T_f"] == 0.002
     # The record repeats the run once the law file is named.
-    again = subprocess.run(
-        [sys.executable, "-m", "twolink_ctl.simulate", "--model", str(out / "run.json"),
-         "--law", FILTERED, "--out", str(tmp_path / "again"), "--no-plots"],
-        capture_output=True, text=True, cwd=tmp_path)
-    assert again.returncode == 0, again.stderr
+    status, _, stderr = run_command("simulate", "--model", out / "run.json", "--law", FILTERED,
+                                    "--out", tmp_path / "again", "--no-plots")
+    assert status == 0, stderr
     replayed = np.loadtxt(tmp_path / "again" / "pd-filtered.csv", delimiter=",", skiprows=1)
     np.testing.assert_array_equal(replayed, columns)
 
@@ -141,13 +138,13 @@ def test_a_law_parameter_set_by_every_route_gives_the_same_run(tmp_path):
     (["--param", "T_f=fast"], "not a number"),
 ])
 def test_bad_law_parameters_are_one_line_and_exit_2(tmp_path, arguments, message):
-    done = subprocess.run(
-        [sys.executable, "-m", "twolink_ctl.simulate", "--law", FILTERED, *arguments,
-         "--out", str(tmp_path / "out"), "--no-plots"], capture_output=True, text=True)
-    assert done.returncode == 2
-    error = done.stderr.strip().splitlines()[-1]
-    assert "Traceback" not in done.stderr
-    assert __import__("re").search(message, error), error
+    status, _, stderr = run_command("simulate", "--law", FILTERED, *arguments,
+                                    "--out", tmp_path / "out", "--no-plots")
+    assert status == 2
+    error = stderr.strip().splitlines()[-1]
+    assert "Traceback" not in stderr
+    assert re.search(message, error), error
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_record_that_names_a_law_file_does_not_run_it(tmp_path):
@@ -158,11 +155,10 @@ def test_a_record_that_names_a_law_file_does_not_run_it(tmp_path):
                         "import twolink_ctl as tc\nlaw = tc.LAWS['ct']\n")
     record.write_text(json.dumps({"scenario": tc.Scenario().to_dict(),
                                   "laws": [f"{law_file}:law"]}))
-    done = subprocess.run([sys.executable, "-m", "twolink_ctl.simulate", "--model",
-                           str(record), "--out", str(tmp_path / "out"), "--no-plots"],
-                          capture_output=True, text=True)
-    assert done.returncode == 2
-    assert "give --law" in done.stderr and not marker.exists()
+    status, _, stderr = run_command("simulate", "--model", record, "--out", tmp_path / "out",
+                                    "--no-plots")
+    assert status == 2
+    assert "give --law" in stderr and not marker.exists()
 
 
 def test_bad_law_parameters_in_the_api_say_what_is_allowed():
@@ -292,17 +288,15 @@ def test_the_linearisation_includes_the_law_states():
 
 def test_the_sweep_command_sweeps_a_law_parameter(tmp_path):
     out = tmp_path / "sweep"
-    done = subprocess.run(
-        [sys.executable, "-m", "twolink_ctl.sweep", "--law", FILTERED, "--param",
-         "T_f=0.001,0.004", "--tf", "3", "--samples", "301", "-j", "1", "--out", str(out),
-         "--no-plots"], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
+    status, _, stderr = run_command("sweep", "--law", FILTERED, "--param", "T_f=0.001,0.004",
+                                    "--tf", "3", "--samples", "301", "-j", "1", "--out", out,
+                                    "--no-plots")
+    assert status == 0, stderr
     rows = (out / "sweep.csv").read_text().splitlines()
     assert rows[0].split(",")[0] == "T_f" and len(rows) == 3
     direct = tc.simulate(tc.get_law(FILTERED), T_f=0.004, **SHORT)
     value = float(rows[2].split(",")[rows[0].split(",").index("max_error")])
     assert value == pytest.approx(direct.metrics()["max_error"], rel=1e-12)
-    wrong = subprocess.run(
-        [sys.executable, "-m", "twolink_ctl.sweep", "--law", "pid", "--param", "T_f=1,2",
-         "--out", str(tmp_path / "wrong")], capture_output=True, text=True)
-    assert wrong.returncode == 2 and "cannot sweep 'T_f'" in wrong.stderr
+    status, _, stderr = run_command("sweep", "--law", "pid", "--param", "T_f=1,2",
+                                    "--out", tmp_path / "wrong")
+    assert status == 2 and "cannot sweep 'T_f'" in stderr
