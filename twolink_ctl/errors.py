@@ -56,41 +56,19 @@ def described(err):
 class ParameterError(ValueError):
     """A value given by the user is not allowed.
 
-    Attributes
-    ----------
-    field : str or None
-        Dotted name of the offending field, e.g. ``"arm.m1"``.
-    value : object
-        The rejected value (``None`` when the field is missing).
-    allowed : str or None
-        What would have been accepted, in words.
-    source : str or None
-        The file the value came from, if any.
-    line : int or None
-        Line number in `source`, where it is known.
+    Its attributes say which: the dotted ``field`` (``"arm.m1"``), the
+    rejected ``value`` (None when the field is missing), what would have
+    been ``allowed`` in words, the ``source`` file and ``line`` it came
+    from where they are known, and the ``reason`` without them.
     """
 
     def __init__(self, message, *, field=None, value=None, allowed=None,
                  source=None, line=None):
-        self.field = field
-        self.value = value
-        self.allowed = allowed
-        self.source = source
-        self.line = line
-        self.reason = message
-        super().__init__(self._compose())
-
-    def _compose(self):
-        where = ""
-        if self.source is not None:
-            where = f"{self.source}"
-            if self.line is not None:
-                where += f", line {self.line}"
-            where += ": "
-        text = where + self.reason
-        if self.allowed:
-            text += f" (allowed: {self.allowed})"
-        return text
+        self.field, self.value, self.allowed = field, value, allowed
+        self.source, self.line, self.reason = source, line, message
+        where = "" if source is None else \
+            f"{source}: " if line is None else f"{source}, line {line}: "
+        super().__init__(where + message + (f" (allowed: {allowed})" if allowed else ""))
 
     def located(self, source, line=None):
         """Return a copy of this error that names the file (and line)."""

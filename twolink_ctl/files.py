@@ -53,15 +53,13 @@ def is_run_token(token):
 
 
 def current_run_token():
-    """The token :func:`run_token` set, or None outside a run."""
+    """The token :func:`set_run_token` set, or None outside a run."""
     return _token
 
 
 def set_run_token(token):
-    """Name this process's temporary files by `token` (None: one per file).
-
-    Letters, digits and ``-`` only.  Returns the previous token.
-    """
+    """Name this process's temporary files by `token` (letters, digits and ``-``;
+    None: one per file).  Returns the previous token."""
     global _token
     if token is not None and not re.fullmatch(r"[A-Za-z0-9-]+", str(token)):
         raise ValueError(f"a run token is letters, digits and '-', got {token!r}")
@@ -69,30 +67,24 @@ def set_run_token(token):
     return previous
 
 
-def _pattern(token):
-    return re.compile(rf"\..+\.{re.escape(token)}(-\d+)?\.part")
-
-
 def temporaries(folder, token):
     """The temporary files of the run `token` in `folder` (sorted paths).
 
     An empty token names no file (``.NAME..part`` is nobody's).
     """
-    if not token:
-        return []
     try:
-        names = os.listdir(folder)
+        names = os.listdir(folder) if token else []
     except OSError:
+        names = []
+    if not names:
         return []
-    match = _pattern(token).fullmatch
+    match = re.compile(rf"\..+\.{re.escape(token)}(-\d+)?\.part").fullmatch
     return sorted(Path(folder) / name for name in names if match(name))
 
 
 def remove_temporaries(folder, token):
-    """Remove the temporary files of the run `token` from `folder`.
-
-    Returns the paths removed.  Files of other runs are left alone.
-    """
+    """Remove the temporary files of the run `token` from `folder` (not another
+    run's); returns the paths removed."""
     removed = []
     for path in temporaries(folder, token):
         with contextlib.suppress(FileNotFoundError):
@@ -120,7 +112,7 @@ def atomic_path(path):
     """Yield a temporary path beside `path`; rename it to `path` on success.
 
     The temporary file is ``.NAME.TOKEN.part`` with the run's token (see
-    :func:`run_token`).  On any exception, Ctrl-C included, the temporary
+    :func:`set_run_token`).  On any exception, Ctrl-C included, the temporary
     file is removed and `path` is untouched (an older file of that name
     survives).
     """

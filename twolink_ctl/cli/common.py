@@ -312,16 +312,23 @@ def recorded_laws(path):
 
 # -- the scenario --------------------------------------------------------------------------
 
-#: Trajectory options: destination -> (the kinds it belongs to, field).
+#: The trajectory options, each named as the field it sets: the kinds of
+#: reference it belongs to, its metavar (None: --elbow's choices), its help.
 _TRAJECTORY_OPTIONS = {
-    "amplitude": (("sinusoid",), "amplitude"),
-    "period": (("sinusoid", "circle"), "period"),
-    "start": (("quintic",), "start"),
-    "end": (("quintic",), "end"),
-    "duration": (("quintic",), "duration"),
-    "center": (("circle",), "center"),
-    "radius": (("circle",), "radius"),
-    "elbow": (("circle",), "elbow"),
+    "amplitude": (("sinusoid",), ("A1", "A2"), "sinusoid: amplitudes [rad] (default 0.1 0.1)"),
+    "period": (("sinusoid", "circle"), "P", "sinusoid: P [s] in sin(pi t/P), so it repeats "
+               "every 2 P (default 1); circle: one lap [s] (default 4)"),
+    "start": (("quintic",), ("Q1", "Q2"),
+              "quintic: joint angles at rest at t = 0 [rad] (default 0 0)"),
+    "end": (("quintic",), ("Q1", "Q2"),
+            "quintic: joint angles at rest at the end [rad] (default 0.5 -0.5)"),
+    "duration": (("quintic",), "SECONDS",
+                 "quintic: time of the move [s], then holding --end (default 2)"),
+    "center": (("circle",), ("X", "Y"),
+               "circle: centre of the tool's circle [m] (default 1.2 0.3)"),
+    "radius": (("circle",), "R", "circle: radius [m]; the circle must lie within the reach "
+               "a1 + a2 (default 0.2)"),
+    "elbow": (("circle",), None, "circle: which of the two arm postures (default up)"),
 }
 
 
@@ -355,25 +362,12 @@ def add_scenario_arguments(parser, law_params=True):
     path.add_argument("--trajectory", metavar="KIND",
                       help=f"kind of reference: {kinds} (default: sinusoid, or "
                            "the model file's)")
-    path.add_argument("--amplitude", type=number_argument, nargs=2, metavar=("A1", "A2"),
-                      help="sinusoid: amplitudes [rad] (default 0.1 0.1)")
-    path.add_argument("--period", type=number_argument, metavar="P",
-                      help="sinusoid: P [s] in sin(pi t/P), so it repeats every "
-                           "2 P (default 1); circle: one lap [s] (default 4)")
-    path.add_argument("--start", type=number_argument, nargs=2, metavar=("Q1", "Q2"),
-                      help="quintic: joint angles at rest at t = 0 [rad] (default 0 0)")
-    path.add_argument("--end", type=number_argument, nargs=2, metavar=("Q1", "Q2"),
-                      help="quintic: joint angles at rest at the end [rad] "
-                           "(default 0.5 -0.5)")
-    path.add_argument("--duration", type=number_argument, metavar="SECONDS",
-                      help="quintic: time of the move [s], then holding --end (default 2)")
-    path.add_argument("--center", type=number_argument, nargs=2, metavar=("X", "Y"),
-                      help="circle: centre of the tool's circle [m] (default 1.2 0.3)")
-    path.add_argument("--radius", type=number_argument, metavar="R",
-                      help="circle: radius [m]; the circle must lie within the "
-                           "reach a1 + a2 (default 0.2)")
-    path.add_argument("--elbow", choices=("up", "down"),
-                      help="circle: which of the two arm postures (default up)")
+    for dest, (_, metavar, text) in _TRAJECTORY_OPTIONS.items():
+        if metavar is None:
+            path.add_argument(f"--{dest}", choices=("up", "down"), help=text)
+        else:
+            path.add_argument(f"--{dest}", type=number_argument, metavar=metavar, help=text,
+                              nargs=len(metavar) if isinstance(metavar, tuple) else None)
 
     beyond = parser.add_argument_group(
         "beyond Example 3.4-1: what the controller is not told (default: none)")
@@ -437,11 +431,11 @@ def _trajectory(args, scenario):
     cls = trajectory_class(str(kind).strip().lower())
     fields = {}
     for dest, value in given.items():
-        kinds, name = _TRAJECTORY_OPTIONS[dest]
+        kinds = _TRAJECTORY_OPTIONS[dest][0]
         if cls.kind not in kinds:
             raise UsageError(f"--{dest} is an option of --trajectory "
                              f"{' or '.join(kinds)}, not of {cls.kind}")
-        fields[name] = tuple(value) if isinstance(value, list) else value
+        fields[dest] = tuple(value) if isinstance(value, list) else value
     # (A trajectory in the tool's workspace is bound to the real arm's
     # links by the Scenario it goes into.)
     if isinstance(scenario.trajectory, cls):

@@ -35,8 +35,7 @@ from .stop import UsageError, stops_at_once
 from .workers import default_jobs, figure_count, pool_size, results_in_stages
 
 __all__ = ["build_parser", "main", "COMPARISON_COLUMNS", "comparison_rows",
-           "write_comparison_csv", "summary_table", "run_law", "simulate_law",
-           "LawOutcome"]
+           "write_comparison_csv", "summary_table", "simulate_law", "LawOutcome"]
 
 #: Columns of ``comparison.csv``, one row per law (errors [rad], torques
 #: [N m], wall time [s]).
@@ -237,14 +236,12 @@ class LawOutcome:
 
 
 def simulate_law(law, scenario, out, options, progress=None):
-    """Simulate `law` on `scenario` and write its CSV file into `out`.
+    """Simulate `law` on `scenario` and write its CSV file into `out`: a :class:`LawOutcome`.
 
-    The first part of the work on one law, in this process or in a
-    worker; :mod:`twolink_ctl.cli.drawing` does the rest.  `law`
-    is a :class:`~twolink_ctl.Law` or, in a worker, how to find it
-    (:func:`~twolink_ctl.cli.common.law_spec`); the result then comes back
-    without it, for the caller to attach its own.  A failed simulation is
-    reported in the outcome, not raised.
+    The first part of the work on one law, in this process or in a worker
+    (:mod:`twolink_ctl.cli.drawing` does the rest), where `law` is how to
+    find it (:func:`~twolink_ctl.cli.common.law_spec`) and the result comes
+    back without it.  A failed simulation is reported, not raised.
     """
     outcome = LawOutcome()
     law_object = get_law(law)
@@ -268,28 +265,11 @@ def simulate_law(law, scenario, out, options, progress=None):
     return outcome
 
 
-def run_law(law, scenario, out, options, progress=None):
-    """Simulate `law` on `scenario` and write all its files into `out`.
-
-    :func:`simulate_law` followed by its
-    :func:`~twolink_ctl.cli.drawing.drawing_tasks`, in this
-    process; a failed simulation is reported in the outcome, not raised.
-    """
-    outcome = simulate_law(law, scenario, out, options, progress)
-    if outcome.result is not None:
-        for call, args in drawing_tasks(law, outcome.result, out, options):
-            outcome.writer.extend(call(*args))
-    return outcome
-
-
 # -- the command ----------------------------------------------------------------------
 
 def _use_backend(show):
-    """Choose the matplotlib backend before pyplot is imported.
-
-    Headless (Agg) unless windows were asked for.  Returns True if figures
-    cannot be shown in windows.
-    """
+    """Choose the matplotlib backend before pyplot is imported: headless (Agg)
+    unless windows were asked for.  True if figures cannot be shown in windows."""
     import matplotlib
 
     if not show:

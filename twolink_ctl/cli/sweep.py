@@ -32,11 +32,12 @@ from ..validation import suggest
 from . import common
 from .console import Column, Console, Table, format_number
 from .drawing import save_figure
+from .output import OUTCOMES
 from .stop import UsageError, signals_deferred, stops_at_once
 from .workers import default_jobs
 
 __all__ = ["build_parser", "main", "parse_values", "sweep_figure", "DEFAULT_METRIC",
-           "METRICS", "FILES"]
+           "METRICS"]
 
 #: The figure's metric by default: the steady tracking error.
 DEFAULT_METRIC = "max_error_last_half"
@@ -56,9 +57,6 @@ METRICS = {
     "ki_limit": "Ki limit of the loop at rest [1/s^3]",
 }
 _NEEDS_ANALYSIS = ("max_real_part", "min_damping", "ki_limit")
-
-#: Files written into the output folder (the figure in ``--format``).
-FILES = ("sweep.csv", "sweep.FORMAT", "run.json")
 
 #: Rows printed as a table; a longer sweep prints its summary only.
 _TABLE_ROWS = 40
@@ -316,7 +314,7 @@ def _dask_client(address, timeout):
         import distributed
     except ImportError:
         raise UsageError("--dask needs dask.distributed, which is not installed: "
-                                "pip install 'twolink_ctl[dask]'") from None
+                         "pip install 'twolink_ctl[dask]'") from None
     # The cluster's own log lines (a lost connection, retries) are not for
     # the terminal: what matters comes back as one line.  These are the
     # loggers distributed gives levels and handlers of their own, and those
@@ -352,9 +350,7 @@ def _dask_client(address, timeout):
 
 def _statuses(result):
     counts = collections.Counter(result.column("status").tolist())
-    return {status: counts[status] for status in ("ok", "unstable", "diverged", "stopped",
-                                                  "failed")
-            if counts[status]}
+    return {status: counts[status] for status in OUTCOMES if counts[status]}
 
 
 def _summary(result, metric):
