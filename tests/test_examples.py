@@ -2,15 +2,13 @@
 
 The scripts are started together, each in a process of its own forked from
 the test's (:mod:`forked_scripts`: none imports the package again), and
-each test reads one script's output; one test starts a lesson as a command
-of its own, as a user does.  Horizons are shortened
+each test reads one script's output; one test runs a lesson's law file
+through the simulate command.  Horizons are shortened
 with ``--tf`` where the lesson's numbers do not need the full 10 s.
 """
 
 import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +16,7 @@ import pytest
 
 import forked_scripts
 import textbook_lessons
+from conftest import run_command
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -266,11 +265,10 @@ def test_textbook_lessons(runs):
 
 
 def test_my_law_file_runs_through_the_simulate_command(tmp_path):
-    done = subprocess.run([sys.executable, "-m", "twolink_ctl.simulate", "--law",
-                           f"{EXAMPLES / 'my_law.py'}:pd_feedforward", "--no-plots",
-                           "--tf", "2", "--out", str(tmp_path)],
-                          capture_output=True, text=True, env=dict(os.environ, MPLBACKEND="Agg"))
-    assert done.returncode == 0, done.stderr
+    status, _, stderr = run_command("simulate", "--law",
+                                    f"{EXAMPLES / 'my_law.py'}:pd_feedforward", "--no-plots",
+                                    "--tf", "2", "--out", tmp_path)
+    assert status == 0, stderr
     assert (tmp_path / "pd-feedforward.csv").is_file()
 
 
@@ -313,8 +311,9 @@ def test_pd_lesson_matches_an_independent_computation(runs):
 
 
 def test_a_bad_option_is_one_line_and_exit_2(tmp_path):
-    done = subprocess.run([sys.executable, str(EXAMPLES / "computed_torque.py"),
-                           "--tf", "-1", "--out", str(tmp_path)],
-                          capture_output=True, text=True, env=dict(os.environ, MPLBACKEND="Agg"))
-    assert done.returncode == 2
-    assert "--tf must be > 0" in done.stderr and "Traceback" not in done.stderr
+    out = tmp_path / "out"
+    pid = forked_scripts.start(EXAMPLES / "computed_torque.py", ["--tf", "-1", "--out", out],
+                               tmp_path, tmp_path / "stdout", tmp_path / "stderr")
+    status, stderr = forked_scripts.exit_status(pid, timeout=60), (tmp_path / "stderr").read_text()
+    assert status == 2
+    assert "--tf must be > 0" in stderr and "Traceback" not in stderr

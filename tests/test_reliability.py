@@ -10,7 +10,6 @@ the folder holds no debris and a true record.
 """
 
 import contextlib
-import io
 import json
 import os
 import signal
@@ -25,6 +24,7 @@ from pathlib import Path
 import pytest
 
 import twolink_ctl as tc
+from conftest import run_command
 from twolink_ctl import forked
 from twolink_ctl.cli import output
 
@@ -70,15 +70,8 @@ def finished(process, timeout=60):
     return process.returncode, stdout, stderr
 
 
-def run_here(module, *argv):
-    """``main(argv)`` of a command in this process: ``(status, stdout, stderr)``."""
-    import importlib
-
-    main = importlib.import_module(f"twolink_ctl.cli.{module}").main
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        status = main([str(a) for a in argv])
-    return status, out.getvalue(), err.getvalue()
+#: ``main(argv)`` of a command in this process: ``(status, stdout, stderr)``.
+run_here = run_command
 
 
 def group(pgid):
@@ -350,8 +343,21 @@ def _peer(reply):
             if reply:
                 connection.sendall(reply)
 
-    threading.Thread(target=serve, daemon=True).start()
-    return server, held
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+
+    def close():
+        # close() alone leaves the thread in accept() for ever, and a thread
+        # left running makes the later commands' workers start by spawn
+        # instead of fork (forked.fork_is_safe): shutdown() wakes it.
+        with contextlib.suppress(OSError):
+            server.shutdown(socket.SHUT_RDWR)
+        server.close()
+        thread.join(timeout=10)
+        for connection in held:
+            connection.close()
+
+    return server, close
 
 
 @pytest.mark.parametrize("reply", [
@@ -360,7 +366,7 @@ def _peer(reply):
 def test_5_11_a_peer_that_is_no_scheduler_is_one_line_exit_2_within_the_timeout(
         tmp_path, reply):
     pytest.importorskip("distributed")
-    server, _ = _peer(reply)
+    server, close = _peer(reply)
     try:
         started = time.monotonic()
         process = command("sweep", "--ki", "0,100", *QUICK, "--dask",
@@ -369,7 +375,7 @@ def test_5_11_a_peer_that_is_no_scheduler_is_one_line_exit_2_within_the_timeout(
         status, stdout, stderr = finished(process, timeout=60)
         took = time.monotonic() - started
     finally:
-        server.close()
+        close()
     assert status == 2, stderr
     assert len(stderr.splitlines()) == 2 and "no Dask scheduler answers there" in stderr
     assert took < 15
@@ -409,9 +415,8 @@ def test_4_a_law_file_travels_by_value_to_a_scheduler_in_another_process(tmp_pat
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_9_a_law_that_raises_is_a_failed_row_with_its_reason(tmp_path, jobs):
     law = law_file(tmp_path, "if gains.kp > 80:\n    {}['missing']\n")
-    status, stdout, stderr = finished(command(
-        "sweep", "--law", law, "--kp", "64,100", *QUICK, "--jobs", jobs, "--out", "r",
-        cwd=tmp_path))
+    status, stdout, stderr = run_here("sweep", "--law", law, "--kp", "64,100", *QUICK,
+                                      "--jobs", jobs, "--out", tmp_path / "r")
     assert status == 1
     assert "_RemoteTraceback" not in stderr and "Traceback" not in stderr
     assert stderr.splitlines()[0].startswith(

@@ -13,9 +13,7 @@ import functools
 import importlib.util
 import json
 import math
-import os
 import re
-import subprocess
 import sys
 from pathlib import Path
 
@@ -313,12 +311,12 @@ def test_the_progress_line_counts_the_runs():
 
 def test_a_bad_option_is_one_line_and_exit_2(tmp_path):
     out = tmp_path / "out"
-    done = subprocess.run([sys.executable, str(SCRIPT), "--draws", "0", "--out", str(out)],
-                          capture_output=True, text=True, timeout=60,
-                          env=dict(os.environ, MPLBACKEND="Agg"))
-    assert done.returncode == 2, done.stderr
-    assert "Traceback" not in done.stderr
-    assert done.stderr.splitlines()[-1].endswith("argument --draws: must be at least 1, got 0")
+    pid = forked_scripts.start(SCRIPT, ["--draws", "0", "--out", out], tmp_path,
+                               tmp_path / "stdout", tmp_path / "stderr")
+    status, stderr = forked_scripts.exit_status(pid, timeout=60), (tmp_path / "stderr").read_text()
+    assert status == 2, stderr
+    assert "Traceback" not in stderr
+    assert stderr.splitlines()[-1].endswith("argument --draws: must be at least 1, got 0")
     assert not out.exists()
 
 

@@ -305,15 +305,14 @@ def test_analyze_reports_the_digital_loop_and_its_largest_period(tmp_path):
     """``analyze --sample-period``: the discrete poles at rest and T_max, closed
     form (min(2 Kv/Kp, 2/Kv) = 0.1 s at Lewis's gains) beside the linearisation."""
     import json
-    import subprocess
-    import sys
 
-    done = subprocess.run([sys.executable, "-m", "twolink_ctl.analyze", "--law", "ct",
-                           "--sample-period", "0.02", "--times", "3", "--no-plots",
-                           "--no-simulation-check", "--out", str(tmp_path)],
-                          capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    assert "law ct, digital (T = 0.02 s, delay 0)" in done.stdout
+    from conftest import run_command
+
+    status, stdout, stderr = run_command("analyze", "--law", "ct", "--sample-period", "0.02",
+                                         "--times", "3", "--no-plots", "--no-simulation-check",
+                                         "--out", tmp_path)
+    assert status == 0, stderr
+    assert "law ct, digital (T = 0.02 s, delay 0)" in stdout
     record = json.loads((tmp_path / "run.json").read_text())["analysis"]["digital"]["ct"]
     assert record["stable"] and max(record["pole_magnitudes"]) < 1
     limits = record["largest_stable_period"]
