@@ -103,6 +103,7 @@ import scipy.integrate
 import scipy.sparse
 
 from .compiled import compile_system
+from .compiled_source import stacked_rows
 from .diagram import closed_loop
 from .dynamics import ARM_RANGES, ArmParams, arm_constants, forward_dynamics_entries
 from .errors import ParameterError, SimulationError
@@ -354,9 +355,9 @@ class _Plan:
         if name == "actuators":
             return _saturation_rows, np.asarray(self.scenario.tau_max, dtype=float)
         if isinstance(sub, ct.StateSpace):
-            return _linear_rows(sub, kind), None
+            return _linear_rows(sub, kind, self.n), None
         if name == "integrator":
-            return _nonlinear_rows(sub), {
+            return _nonlinear_rows(sub, self.n), {
                 **sub.params, "tau_max": np.asarray(self.scenario.tau_max, dtype=float)[:, None],
                 "backcalc_gain": self.members.backcalc_gain}
         raise ParameterError(f"block {name!r} of law {self.law.name} has no batched "
@@ -490,7 +491,9 @@ def _arm_update_rows(t, x, u, arm):
 
 
 def _saturation_rows(t, x, u, limits):
-    return np.clip(u[0], -limits[0], limits[0]), np.clip(u[1], -limits[1], limits[1])
+    # np.clip's own checks cost three times these two ufuncs on a small batch.
+    return (np.minimum(np.maximum(u[0], -limits[0]), limits[0]),
+            np.minimum(np.maximum(u[1], -limits[1]), limits[1]))
 
 
 def _stacked(law, derivative, n):
@@ -502,22 +505,19 @@ def _stacked(law, derivative, n):
     return np.concatenate(parts)
 
 
-def _as_rows(values):
-    return np.array(np.broadcast_arrays(*values), dtype=float)
-
-
-def _linear_rows(sub, kind):
+def _linear_rows(sub, kind, n):
     """An ``ss`` block on rows where its rows are not folded into the signals."""
     state_gains, input_gains = (sub.C, sub.D) if kind == "output" else (sub.A, sub.B)
     gains = np.hstack([np.asarray(state_gains, dtype=float),
                        np.asarray(input_gains, dtype=float)])
-    return lambda t, x, u, params: gains @ _as_rows(tuple(x) + tuple(u))
+    return lambda t, x, u, params: gains @ stacked_rows(tuple(x) + tuple(u), n)
 
 
-def _nonlinear_rows(sub):
+def _nonlinear_rows(sub, n):
     """An ``nlsys`` written on NumPy arrays (the anti-windup integrators):
     its own update on rows."""
-    return lambda t, x, u, params: sub.updfcn(t, _as_rows(x), _as_rows(u), params)
+    return lambda t, x, u, params: sub.updfcn(t, stacked_rows(x, n), stacked_rows(u, n),
+                                              params)
 
 
 # -- the bounds of each member ----------------------------------------------------

@@ -38,7 +38,7 @@ from functools import lru_cache
 import numpy as np
 
 __all__ = ["Signal", "pick", "combine", "linear_row", "expression", "write_function",
-           "array_call", "compile_function"]
+           "array_call", "compile_function", "stacked_rows"]
 
 
 # -- Signals as linear combinations of the values z --------------------------------
@@ -177,13 +177,17 @@ def _functions(source):
     return {name: value for name, value in namespace.items() if callable(value)}
 
 
-def _stacked(values, x):
-    """Rows of a batch as one ``(len(values), N)`` array; a float (a value
+def stacked_rows(values, n):
+    """Rows of a batch as one ``(len(values), n)`` array; a float (a value
     all members share) fills its row."""
-    found = np.empty((len(values), x.shape[1]))
+    found = np.empty((len(values), n))
     for row, value in zip(found, values):
         row[...] = value
     return found
+
+
+def _stacked(values, x):
+    return stacked_rows(values, x.shape[1])
 
 
 def array_call(function, block_name, count):
