@@ -110,7 +110,7 @@ from .errors import ParameterError, SimulationError
 from .laws import LAWS, Gains, get_law
 from .scenario import GAIN_RANGES, Scenario
 from .simulation import (DIVERGENCE_ERROR_GROWTH, DIVERGENCE_LIMIT, PROGRESS_INTERVAL,
-                         STOPPED_REASON)
+                         STOPPED_REASON, growth_reason)
 from .sweep_result import SweepResult
 from .sweeps import shipped_law
 from .trajectories import reference_entries
@@ -1033,18 +1033,14 @@ def _run_chunk(law, scenario, points, options, analyze):
         return [{**point, "diverged": False, "status": "failed", "diverged_at": math.nan,
                  "nfev": 0, "wall_time": share, "reason": str(err)} for point in points]
     metrics = _metric_rows(batch)
-    try:    # a complete run whose error's envelope grows is "unstable", as alone
-        from .simulation import _growth
-    except ImportError:
-        _growth = None
     share = (time.perf_counter() - started) / len(points)
     rows = []
     for i, point in enumerate(points):
         row = dict(point)
         row.update(metrics[i])
         status = str(batch.status[i])
-        if status == STATUS_OK and _growth is not None:
-            growing = _growth(batch.t, batch.e[i], scenario.trajectory)
+        if status == STATUS_OK:     # a growing error's envelope: "unstable", as alone
+            growing = growth_reason(batch.t, batch.e[i], scenario.trajectory)
             if growing is not None:
                 status, batch.reason[i] = "unstable", growing
         diverged = status == STATUS_DIVERGED

@@ -334,7 +334,7 @@ def classified(result):
     """
     if result.status != "ok":
         return result
-    reason = _growth(result.t, result.e, result.scenario.trajectory)
+    reason = growth_reason(result.t, result.e, result.scenario.trajectory)
     return result if reason is None else dataclasses.replace(result, status="unstable",
                                                              reason=reason)
 
@@ -705,7 +705,7 @@ def error_envelopes(t, e, trajectory):
     return float(size[before].max()), float(size[last].max())
 
 
-def _growth(t, e, trajectory):
+def growth_reason(t, e, trajectory):
     """The reason a complete run is unstable, in words, or None."""
     envelopes = error_envelopes(t, e, trajectory)
     if envelopes is None:
