@@ -15,23 +15,41 @@ signal.signal(signal.SIGINT, signal.default_int_handler)
 if hasattr(signal, "SIGHUP"):
     signal.signal(signal.SIGHUP, signal.SIG_DFL)
 
-import numpy as np
 import pytest
 
-import twolink_ctl as tc
+# The package is imported when a test first needs it, not here: pytest-xdist's
+# controller process loads this file too and runs no test (2.5 s of CPU saved).
 
-#: Every registered law: a law added to the registry is tested without editing a list.
-LAW_NAMES = tuple(tc.LAWS)
+
+def _law_names():
+    """Every registered law, as the registry is when the tests are collected:
+    a law added to it is tested without editing a list."""
+    if "LAW_NAMES" not in globals():
+        import twolink_ctl as tc
+
+        globals()["LAW_NAMES"] = tuple(tc.LAWS)
+    return globals()["LAW_NAMES"]
+
+
+def __getattr__(name):
+    """``from conftest import LAW_NAMES``: :func:`_law_names`."""
+    if name == "LAW_NAMES":
+        return _law_names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @pytest.fixture(scope="session")
 def default_results():
     """Each law simulated once on the default scenario (shared: ~1.5 s each)."""
-    return {law: tc.simulate(law) for law in LAW_NAMES}
+    import twolink_ctl as tc
+
+    return {law: tc.simulate(law) for law in _law_names()}
 
 
 @pytest.fixture
 def rng():
+    import numpy as np
+
     return np.random.default_rng(20261213)
 
 
