@@ -38,12 +38,45 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+class _DefaultRuns(dict):
+    """``runs[law]``: the law's run on the default scenario, made when first
+    asked for; iterating gives every law's."""
+
+    def __missing__(self, law):
+        import twolink_ctl as tc
+
+        if law not in _law_names():
+            raise KeyError(law)
+        self[law] = tc.simulate(law)
+        return self[law]
+
+    def _all(self):
+        for law in _law_names():
+            self[law]
+        return self
+
+    def __iter__(self):
+        return dict.__iter__(self._all())
+
+    def __len__(self):
+        return dict.__len__(self._all())
+
+    def keys(self):
+        return dict.keys(self._all())
+
+    def values(self):
+        return dict.values(self._all())
+
+    def items(self):
+        return dict.items(self._all())
+
+
 @pytest.fixture(scope="session")
 def default_results():
-    """Each law simulated once on the default scenario (shared: ~1.5 s each)."""
-    import twolink_ctl as tc
-
-    return {law: tc.simulate(law) for law in _law_names()}
+    """Each law simulated once on the default scenario, when a test first
+    asks for it (shared; 0.2 s to 1 s each): a module that reads two laws'
+    runs does not make all seven."""
+    return _DefaultRuns()
 
 
 @pytest.fixture
