@@ -425,7 +425,9 @@ def _workers_start_deaf(processes):
     workers started meanwhile (and by the threads joblib starts meanwhile)
     never see the Ctrl-C or hang-up a terminal sends to the whole process
     group: that is the caller's to handle, and it stops them.  A signal
-    that arrives meanwhile is delivered here as the block ends.
+    that arrives meanwhile is delivered here as the block ends.  Not
+    SIGTERM, which forked workers hold back too: a loky worker keeps this
+    mask for life (forked ones set their own), and ``kill`` must still end it.
     """
     names = ("SIGINT", "SIGHUP")
     stops = {getattr(signal, name) for name in names if hasattr(signal, name)}

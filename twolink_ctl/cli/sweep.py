@@ -17,7 +17,6 @@ import contextlib
 import logging
 import math
 import os
-import re
 import sys
 import threading
 import time
@@ -36,8 +35,7 @@ from .output import OUTCOMES
 from .stop import UsageError, signals_deferred, stops_at_once
 from .workers import default_jobs
 
-__all__ = ["build_parser", "main", "parse_values", "sweep_figure", "DEFAULT_METRIC",
-           "METRICS"]
+__all__ = ["build_parser", "main", "parse_values", "DEFAULT_METRIC", "METRICS"]
 
 #: The figure's metric by default: the steady tracking error.
 DEFAULT_METRIC = "max_error_last_half"
@@ -178,16 +176,6 @@ class _GridValues(argparse.Action):
 def _entry(name, law=None):
     """The declaration of a swept parameter (a law's own included)."""
     return parameter_table(law).get(name) or Parameter(name, f"gains.{name}", name)
-
-
-def _axis_label(name, law=None):
-    entry = _entry(name, law)
-    return f"{entry.symbol} [{entry.unit}]" if entry.unit else entry.symbol
-
-
-def _typeset_powers(label):
-    """``[1/s^3]`` as a figure shows units: the power raised (the terminal keeps ``^``)."""
-    return re.sub(r"\^(\d+)", r"$^{\1}$", label)
 
 
 def _help(name):
@@ -348,13 +336,15 @@ def _dask_client(address, timeout):
 
 # -- reporting ------------------------------------------------------------------------------
 
-def _statuses(result):
+def status_counts(result):
+    """``{status: number of points}`` of `result`, in the order of
+    :data:`~twolink_ctl.cli.output.OUTCOMES`."""
     counts = collections.Counter(result.column("status").tolist())
     return {status: counts[status] for status in OUTCOMES if counts[status]}
 
 
 def _summary(result, metric):
-    counts = _statuses(result)
+    counts = status_counts(result)
     words = ", ".join(f"{n} {status}" for status, n in counts.items())
     line = f"{len(result)} point{'s' if len(result) != 1 else ''}: {words}"
     values = _values(result, metric)
@@ -398,7 +388,7 @@ def _record(args, grid, where):
                      "dask" if args.dask else None, where["jobs"]),
                  "dask": args.dask, "jobs": where["jobs"]}
         if result is not None:
-            sweep.update(statuses=_statuses(result), wall_time=round(result.wall_time, 3))
+            sweep.update(statuses=status_counts(result), wall_time=round(result.wall_time, 3))
         return {"sweep": sweep, "files": names}
     return details
 
@@ -506,83 +496,20 @@ def _report(console, result, metric):
 def _write_files(out, result, args):
     out.writer(out.path / "sweep.csv", result.to_csv)
     if not args.no_plots:
+        from ..plotting.sweep import sweep_figure
+
         fig = sweep_figure(result, args.metric)   # drawn before the file is begun
         save_figure(out.writer, lambda: fig, out.path / f"sweep.{args.format}", args.format)
 
 
-# -- the figure -----------------------------------------------------------------------------------
+def __getattr__(name):
+    # The figure's old address.  Imported when asked for, as every command
+    # imports its figures: starting the command loads no plotting module.
+    if name == "sweep_figure":
+        from ..plotting.sweep import sweep_figure
 
-def sweep_figure(result, metric=DEFAULT_METRIC):
-    """`metric` against the first swept parameter; unstable and diverged points marked.
-
-    Each combination of the other swept parameters is a line of its own.
-    The y axis is logarithmic where the values span two decades or more.
-    For a Ki sweep of a law with integral action, the Routh-Hurwitz limit
-    ``Ki = Kp Kv`` of the exact-model loop is drawn as a vertical line.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    from ..plotting.style import PALETTE, legend_outside, new_figure, scenario_note, styled
-
-    return styled(_draw)(result, metric, PALETTE, legend_outside, new_figure, scenario_note)
-
-
-def _draw(result, metric, palette, legend_outside, new_figure, scenario_note):
-    x_name = next((n for n in result.parameters
-                   if len(set(result.column(n).tolist())) > 1), result.parameters[0])
-    others = [n for n in result.parameters
-              if n != x_name and len(set(result.column(n).tolist())) > 1]
-    groups = collections.defaultdict(list)
-    for row in result.rows:
-        groups[tuple(row[n] for n in others)].append(row)
-    fig, (ax,) = new_figure(size=(8.0, 4.6))
-    marked = ""
-    for k, (key, rows) in enumerate(groups.items()):
-        rows = sorted(rows, key=lambda row: row[x_name])
-        x = np.array([row[x_name] for row in rows])
-        y = np.array([row.get(metric, math.nan) for row in rows], dtype=float)
-        label = ", ".join(f"{_entry(n, result.law).symbol} = {format_number(v)}"
-                          for n, v in zip(others, key)) or None
-        ax.plot(x, y, marker="o", label=label, **palette[k % len(palette)])
-        diverged = np.array([row["diverged"] for row in rows], dtype=bool)
-        unstable = np.array([row["status"] == "unstable" for row in rows], dtype=bool)
-        if diverged.any():
-            ax.plot(x[diverged], y[diverged], linestyle="none", marker="X", markersize=9,
-                    color="#c0392b",
-                    label=None if "d" in marked else "diverged (value up to then)")
-            marked += "d"
-        if unstable.any():
-            ax.plot(x[unstable], y[unstable], linestyle="none", marker="^", markersize=8,
-                    markerfacecolor="none", color="#c0392b",
-                    label=None if "u" in marked else "unstable (its error grows)")
-            marked += "u"
-    values = _values(result, metric)
-    finite = values[np.isfinite(values)]
-    if finite.size and finite.min() > 0 and finite.max() >= 100 * finite.min():
-        ax.set_yscale("log")
-    law = result.law
-    if law.integral_action and x_name == "ki" and not {"kp", "kv"} & set(result.parameters):
-        limit = result.scenario.kp * result.scenario.kv
-        ax.axvline(limit, color="black", linestyle=":", linewidth=1.2,
-                   label=f"Ki = Kp Kv = {format_number(limit)} (Routh-Hurwitz)")
-    ax.set_xlabel(_typeset_powers(_axis_label(x_name, law)))
-    label = METRICS.get(metric, metric)
-    if set(_statuses(result)) - {"ok"}:
-        label = label.split(": ")[-1]
-    ax.set_ylabel(_typeset_powers(label))
-    counts = ", ".join(f"{n} {s}" for s, n in _statuses(result).items())
-    what = METRICS[metric].split(" [")[0]
-    # "Steady" only where every run settled: otherwise what was measured.
-    what = what.split(": ")[-1] if set(_statuses(result)) - {"ok"} else what.split(":")[0]
-    title = f"{what[0].upper() + what[1:]} against {_entry(x_name, law).symbol}, " \
-            f"law {law.name} ({law.title})"
-    note = scenario_note(result.scenario, law)
-    ax.set_title("\n".join(filter(None, [title, note, f"{len(result)} points: {counts}"])))
-    if ax.get_legend_handles_labels()[0]:
-        legend_outside(ax, where="below")
-    return fig
+        return sweep_figure
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def main(argv=None):

@@ -8,6 +8,7 @@ module              what it holds
 :mod:`.run`         the figures of one simulation run and :func:`save_run_figures`
 :mod:`.compare`     several runs on shared axes, labelled by what differs
 :mod:`.analysis`    pole map, Bode, Nyquist, margins, Ki sweep
+:mod:`.sweep`       a metric of a parameter sweep against the swept parameter
 :mod:`.animation`   the arm moving, streamed to a GIF
 ==================  ===========================================================
 
