@@ -17,10 +17,31 @@ from .laws import Law
 from .scenario import Scenario
 from .validation import suggest
 
-__all__ = ["SweepResult", "TEXT_COLUMNS"]
+__all__ = ["SweepResult", "TEXT_COLUMNS", "STATUSES", "METRICS", "DEFAULT_METRIC"]
 
 #: The columns that hold text; every other one holds numbers (or bools).
 TEXT_COLUMNS = ("status", "reason")
+
+#: How a point's run may end (its ``status``), in the order they are counted.
+STATUSES = ("ok", "unstable", "diverged", "stopped", "failed")
+
+#: The columns a sweep's figure may show, with their labels and units.
+METRICS = {
+    "max_error": "max |e| over the run [rad]",
+    "max_error_last_half": "steady error: max |e| over the second half [rad]",
+    "rms_error": "RMS tracking error [rad]",
+    "final_error": "final |e| [rad]",
+    "peak_torque1": "peak |tau1| [N m]",
+    "peak_torque2": "peak |tau2| [N m]",
+    "nfev": "right-hand-side calls",
+    "wall_time": "wall time per point [s]",
+    "max_real_part": "worst real part of the poles at rest [1/s]",
+    "min_damping": "smallest damping ratio at rest",
+    "ki_limit": "Ki limit of the loop at rest [1/s^3]",
+}
+
+#: The metric a sweep shows unless told otherwise.
+DEFAULT_METRIC = "max_error_last_half"
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,6 +116,11 @@ class SweepResult:
         if name == "diverged":
             return np.array(values, dtype=bool)
         return np.array(values, dtype=float)
+
+    def status_counts(self):
+        """``{status: number of points}``, in the order of :data:`STATUSES`."""
+        statuses = self.column("status").tolist()
+        return {status: statuses.count(status) for status in STATUSES if status in statuses}
 
     def to_csv(self, path):
         """Write the rows to `path` as CSV, atomically, numbers at full precision.

@@ -42,6 +42,7 @@ import filelock
 
 from .. import files
 from ..errors import ParameterError, first_line
+from ..sweep_result import STATUSES
 from .stop import UsageError, check_stop, signals_deferred
 
 __all__ = ["OutputRun", "FileWriter", "LOCK_NAME", "RECORD_NAME", "RUN_STATUSES",
@@ -63,7 +64,7 @@ _PROBE_BYTES = 4096
 _LOCK_RETRY = 0.1
 
 #: What a law's entry in ``run.json``'s ``outcomes`` may say.
-OUTCOMES = ("ok", "unstable", "diverged", "stopped", "failed")
+OUTCOMES = STATUSES
 
 
 def versions():

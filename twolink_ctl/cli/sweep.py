@@ -12,7 +12,6 @@ options; exit statuses are those of :mod:`twolink_ctl.cli.stop`.
 from __future__ import annotations
 
 import argparse
-import collections
 import contextlib
 import logging
 import math
@@ -27,33 +26,16 @@ from .. import sweeps
 from ..errors import SimulationError, first_line
 from ..laws import get_law
 from ..parameters import Parameter, parameter_table
+from ..sweep_result import DEFAULT_METRIC, METRICS
 from ..validation import suggest
 from . import common
 from .console import Column, Console, Table, format_number
 from .drawing import save_figure
-from .output import OUTCOMES
 from .stop import UsageError, signals_deferred, stops_at_once
 from .workers import default_jobs
 
 __all__ = ["build_parser", "main", "parse_values", "DEFAULT_METRIC", "METRICS"]
 
-#: The figure's metric by default: the steady tracking error.
-DEFAULT_METRIC = "max_error_last_half"
-
-#: Columns that can be drawn, with their axis labels.
-METRICS = {
-    "max_error": "max |e| over the run [rad]",
-    "max_error_last_half": "steady error: max |e| over the second half [rad]",
-    "rms_error": "RMS tracking error [rad]",
-    "final_error": "final |e| [rad]",
-    "peak_torque1": "peak |tau1| [N m]",
-    "peak_torque2": "peak |tau2| [N m]",
-    "nfev": "right-hand-side calls",
-    "wall_time": "wall time per point [s]",
-    "max_real_part": "worst real part of the poles at rest [1/s]",
-    "min_damping": "smallest damping ratio at rest",
-    "ki_limit": "Ki limit of the loop at rest [1/s^3]",
-}
 _NEEDS_ANALYSIS = ("max_real_part", "min_damping", "ki_limit")
 
 #: Rows printed as a table; a longer sweep prints its summary only.
@@ -336,15 +318,8 @@ def _dask_client(address, timeout):
 
 # -- reporting ------------------------------------------------------------------------------
 
-def status_counts(result):
-    """``{status: number of points}`` of `result`, in the order of
-    :data:`~twolink_ctl.cli.output.OUTCOMES`."""
-    counts = collections.Counter(result.column("status").tolist())
-    return {status: counts[status] for status in OUTCOMES if counts[status]}
-
-
 def _summary(result, metric):
-    counts = status_counts(result)
+    counts = result.status_counts()
     words = ", ".join(f"{n} {status}" for status, n in counts.items())
     line = f"{len(result)} point{'s' if len(result) != 1 else ''}: {words}"
     values = _values(result, metric)
@@ -388,7 +363,7 @@ def _record(args, grid, where):
                      "dask" if args.dask else None, where["jobs"]),
                  "dask": args.dask, "jobs": where["jobs"]}
         if result is not None:
-            sweep.update(statuses=status_counts(result), wall_time=round(result.wall_time, 3))
+            sweep.update(statuses=result.status_counts(), wall_time=round(result.wall_time, 3))
         return {"sweep": sweep, "files": names}
     return details
 

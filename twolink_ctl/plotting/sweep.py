@@ -7,7 +7,7 @@ more than one value; ``python -m twolink_ctl.sweep`` writes it as
 of its own, in the colours of :data:`~.style.PALETTE`; a diverged point is
 marked with a cross, an unstable one with an open triangle, and the title
 counts the points of each status.  The columns it can draw and their axis
-labels are the command's :data:`~twolink_ctl.cli.sweep.METRICS`.
+labels are the command's :data:`~twolink_ctl.sweep_result.METRICS`.
 
 Examples
 --------
@@ -27,7 +27,7 @@ import re
 
 import numpy as np
 
-from ..cli.sweep import DEFAULT_METRIC, METRICS, status_counts
+from ..sweep_result import DEFAULT_METRIC, METRICS
 from ..parameters import label, parameter_table
 from ..report.text import format_number
 from .style import PALETTE, legend_outside, new_figure, scenario_note, styled
@@ -62,7 +62,7 @@ def sweep_figure(result, metric=DEFAULT_METRIC):
         one that takes more than one value (in its unit); each combination
         of the other ones that vary is a line of its own.
     metric : str
-        A column of `result`, one of :data:`~twolink_ctl.cli.sweep.METRICS`
+        A column of `result`, one of :data:`~twolink_ctl.sweep_result.METRICS`
         (whose label, with its unit, is the y axis): by default the steady
         error [rad], the largest ``|e|`` over the second half of each run.
         A point without it (a failed run) is a gap in its line.
@@ -109,7 +109,7 @@ def sweep_figure(result, metric=DEFAULT_METRIC):
         ax.axvline(limit, color="black", linestyle=":", linewidth=1.2,
                    label=f"Ki = Kp Kv = {format_number(limit)} (Routh-Hurwitz)")
     ax.set_xlabel(_typeset_powers(_axis_label(x_name, law)))
-    counts = status_counts(result)
+    counts = result.status_counts()
     # "Steady" only where every run settled: otherwise what was measured.
     settled = not set(counts) - {"ok"}
     ylabel = METRICS.get(metric, metric)
