@@ -17,25 +17,10 @@ if hasattr(signal, "SIGHUP"):
 
 import pytest
 
-# The package is imported when a test first needs it, not here: pytest-xdist's
-# controller process loads this file too and runs no test (2.5 s of CPU saved).
+import twolink_ctl as tc
 
-
-def _law_names():
-    """Every registered law, as the registry is when the tests are collected:
-    a law added to it is tested without editing a list."""
-    if "LAW_NAMES" not in globals():
-        import twolink_ctl as tc
-
-        globals()["LAW_NAMES"] = tuple(tc.LAWS)
-    return globals()["LAW_NAMES"]
-
-
-def __getattr__(name):
-    """``from conftest import LAW_NAMES``: :func:`_law_names`."""
-    if name == "LAW_NAMES":
-        return _law_names()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+#: Every registered law: a law added to the registry is tested without editing a list.
+LAW_NAMES = tuple(tc.LAWS)
 
 
 class _DefaultRuns(dict):
@@ -43,15 +28,13 @@ class _DefaultRuns(dict):
     asked for; iterating gives every law's."""
 
     def __missing__(self, law):
-        import twolink_ctl as tc
-
-        if law not in _law_names():
+        if law not in LAW_NAMES:
             raise KeyError(law)
         self[law] = tc.simulate(law)
         return self[law]
 
     def _all(self):
-        for law in _law_names():
+        for law in LAW_NAMES:
             self[law]
         return self
 

@@ -106,7 +106,7 @@ def test_the_table_and_the_summary(small_sweep):
 
 
 def test_the_figure_draws_the_metric_and_marks_the_diverged_points():
-    from twolink_ctl.cli.sweep import sweep_figure
+    from twolink_ctl.plotting.sweep import sweep_figure
 
     scenario = tc.Scenario().replace(tf=1.0, samples=51)
     result = tc.sweep("pid", {"ki": [0.0, 1e5, 2e5]}, scenario, n_jobs=1)

@@ -477,16 +477,6 @@ def _write_files(out, result, args):
         save_figure(out.writer, lambda: fig, out.path / f"sweep.{args.format}", args.format)
 
 
-def __getattr__(name):
-    # The figure's old address.  Imported when asked for, as every command
-    # imports its figures: starting the command loads no plotting module.
-    if name == "sweep_figure":
-        from ..plotting.sweep import sweep_figure
-
-        return sweep_figure
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def main(argv=None):
     """Run the command line with `argv` (default ``sys.argv[1:]``); its exit status."""
     return common.command_main(build_parser, run_command, argv)
