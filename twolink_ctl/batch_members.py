@@ -221,6 +221,7 @@ class RowsDiagram:
         self.nx = system.nstates
         self.rows = {label: k for k, label in enumerate(self.state_labels)}
         self.outputs = {label: k for k, label in enumerate(system.output_labels)}
+        self.trajectories = trajectories
         self.reference = [reference_entries(trajectory) for trajectory in trajectories]
         self.group = group
         self.per_member_law = per_member_law
@@ -359,12 +360,18 @@ def takes_rows(law, scenario, points, compiled=None):
 
 
 def _reference_rows(t, x, u, plan):
-    """The six reference values: floats for one reference, else rows by member."""
+    """The six reference values: floats for one reference, else rows by
+    member; for an array of times (samples by rows, ``(T, N)``), columns."""
+    if np.ndim(t):
+        found = np.array([np.concatenate(trajectory.desired(t))
+                          for trajectory in plan.trajectories])      # (G, 6, T)
+        found = found[0][:, :, None] if len(found) == 1 else \
+            np.moveaxis(found[plan.group], 0, -1)                   # (6, T, N)
+        return tuple(found)
     if len(plan.reference) == 1:
         return plan.reference[0](t)
     ref = np.array([entries(t) for entries in plan.reference], dtype=float).T
     return tuple(ref[:, plan.group])
-
 
 def _arm_update_rows(t, x, u, arm):
     """The arm's ``d(q, dq)/dt``, the block's own equations on rows."""
@@ -392,7 +399,11 @@ def _linear_rows(sub, kind, n):
     state_gains, input_gains = (sub.C, sub.D) if kind == "output" else (sub.A, sub.B)
     gains = np.hstack([np.asarray(state_gains, dtype=float),
                        np.asarray(input_gains, dtype=float)])
-    return lambda t, x, u, params: gains @ stacked_rows(tuple(x) + tuple(u), n)
+    def rows(t, x, u, params):
+        values = tuple(x) + tuple(u)
+        shape = np.broadcast_shapes((n,), *(np.shape(value) for value in values))
+        return np.tensordot(gains, stacked_rows(values, shape), axes=1)
+    return rows
 
 
 def _nonlinear_rows(sub, n):
@@ -444,19 +455,26 @@ def initial_rows(plan, members, scenario):
     return X0
 
 
+#: Samples evaluated at once for a built-in law's outputs (rows of shape
+#: ``(SAMPLE_BLOCK, N)``): large enough to spread NumPy's cost per call, small
+#: enough that a block's arrays stay some megabytes.
+SAMPLE_BLOCK = 50
+
+
 def sample_signals(plan, timepts, X):
     """``(q, dq, e, tau, eps)``, each (N, 2, T), from the states at the samples."""
-    n, samples = plan.n, len(timepts)
-    q, dq, e, tau = (np.empty((n, 2, samples)) for _ in range(4))
-    integral = "integrator_eps[0]" in plan.rows
-    eps = np.empty((n, 2, samples)) if integral else None
-    where = {name: [plan.outputs[f"{name}[{j}]"] for j in range(2)]
-             for name in ("q", "dq", "e", "tau") + (("eps",) if integral else ())}
-    for k, moment in enumerate(timepts):
-        signals = plan.out(float(moment), X[:, :, k])
-        for name, found in zip(("q", "dq", "e", "tau", "eps"), (q, dq, e, tau, eps)):
-            if name in where:
-                found[:, :, k] = signals[where[name]].T
-    return q, dq, e, tau, eps
-
-
+    by_sample = np.moveaxis(X, 2, 1)                    # (nx, T, N)
+    outputs = np.empty((len(plan.outputs), len(timepts), plan.n))
+    if _entrywise(plan.law) and not plan.per_member_law:
+        # The built-in laws take rows of any shape: a block of samples at once.
+        for start in range(0, len(timepts), SAMPLE_BLOCK):
+            part = slice(start, start + SAMPLE_BLOCK)
+            outputs[:, part] = plan.out(timepts[part], by_sample[:, part])
+    else:
+        for k, moment in enumerate(timepts):
+            outputs[:, k] = plan.out(float(moment), X[:, :, k])
+    names = ("q", "dq", "e", "tau") + (("eps",) if "integrator_eps[0]" in plan.rows else ())
+    found = {name: np.ascontiguousarray(np.transpose(
+        outputs[[plan.outputs[f"{name}[{j}]"] for j in range(2)]], (2, 0, 1)))
+        for name in names}
+    return found["q"], found["dq"], found["e"], found["tau"], found.get("eps")

@@ -177,17 +177,17 @@ def _functions(source):
     return {name: value for name, value in namespace.items() if callable(value)}
 
 
-def stacked_rows(values, n):
-    """Rows of a batch as one ``(len(values), n)`` array; a float (a value
-    all members share) fills its row."""
-    found = np.empty((len(values), n))
+def stacked_rows(values, shape):
+    """Rows of a batch as one ``(len(values), *shape)`` array; a float (a
+    value all members share) fills its row."""
+    found = np.empty((len(values),) + tuple(np.atleast_1d(shape)))
     for row, value in zip(found, values):
         row[...] = value
     return found
 
 
 def _stacked(values, x):
-    return stacked_rows(values, x.shape[1])
+    return stacked_rows(values, x.shape[1:])
 
 
 def array_call(function, block_name, count):

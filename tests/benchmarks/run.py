@@ -521,7 +521,8 @@ def per_run_sweep(points, scenario, timed_points):
     of `points`: its time per point, and for all of them at that rate."""
     import twolink_ctl as tc
 
-    seconds, _ = timed(lambda: tc.sweep("pid", points[:timed_points], scenario, n_jobs=1))
+    seconds, _ = timed(lambda: tc.sweep("pid", points[:timed_points], scenario, n_jobs=1,
+                                        batch=False))
     return {"timed_points": timed_points, "timed_s": seconds,
             "per_point_s": seconds / timed_points,
             "all_points_s": seconds / timed_points * len(points), "points": len(points)}
