@@ -484,8 +484,9 @@ def test_20_a_progress_that_is_no_function_is_refused_before_the_sweep_runs(monk
 # -- 21: an interrupted run writes its record -------------------------------------------------
 
 def test_21_an_interrupted_sweep_writes_a_true_record(tmp_path):
+    # One run per point in two workers (a batch of the 40 ends within the 0.5 s).
     process = command("sweep", "--law", "pid", "--ki", "0:1900:40", "--tf", "3", "--jobs", "2",
-                      "--no-plots", "--out", "r", cwd=tmp_path)
+                      "--no-batch", "--no-plots", "--out", "r", cwd=tmp_path)
     assert process.stdout.readline().startswith("sweep: law pid, 40 points")
     time.sleep(0.5)
     os.killpg(process.pid, signal.SIGINT)
