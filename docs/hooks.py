@@ -2,10 +2,10 @@
 
 - ``on_pre_build``: ``docs/build_figures.py`` makes the figures and outputs
   and ``generated/numbers.json``.  Measured on 2026-12-21 on a two-core
-  machine (load average 0.6 to 2.5): 120 s, nearly all of it the lessons'
-  simulations, the robustness study's 1,000-arm batches among them; a
-  whole ``mkdocs build --strict`` took 2 min 15 s, the pages alone 15 s
-  (``TWOLINK_DOCS_REUSE=1``).
+  machine in a fresh environment (load average about 1): 89 s, nearly all
+  of it the lessons' simulations, the robustness study's 1,000-arm batches
+  among them; a whole ``mkdocs build --strict`` took 96 s, the pages alone
+  13 s (``TWOLINK_DOCS_REUSE=1``).
   ``mkdocs serve`` does it once when it starts, not on every reload; while
   editing the pages only, ``TWOLINK_DOCS_REUSE=1 mkdocs serve`` keeps an
   existing ``docs/generated/``.
