@@ -24,7 +24,7 @@ from .compiled_source import stacked_rows
 from .diagram import closed_loop
 from .dynamics import ARM_RANGES, ArmParams, arm_constants, forward_dynamics_entries
 from .errors import ParameterError
-from .laws import LAWS, Gains
+from .laws import Gains, written_on_entries
 from .scenario import GAIN_RANGES, Scenario
 from .trajectories import reference_entries
 from .validation import finite_number, suggest
@@ -257,7 +257,7 @@ class RowsDiagram:
         parts = {state: slice(cuts[i], cuts[i + 1]) for i, state in enumerate(states)}
         reads = list(enumerate(law.reads))
 
-        if _entrywise(law) and not self.per_member_law:
+        if written_on_entries(law) and not self.per_member_law:
             def torque(t, x, u, params):
                 found = {signal: u[2 * k:2 * k + 2] for k, signal in reads}
                 return law.torque(found, members.model, members.gains)
@@ -319,13 +319,6 @@ class RowsDiagram:
         return cache[i]
 
 
-def _entrywise(law):
-    """Whether `law` is a built-in law written on entries (it takes rows as floats)."""
-    return not law_states(law) and any(
-        law.torque is other.torque for other in LAWS.values()
-        if getattr(other.torque, "__module__", "") == "twolink_ctl.laws")
-
-
 def takes_rows(law, scenario, points, compiled=None):
     """Whether `law`'s functions take rows of members.
 
@@ -336,7 +329,7 @@ def takes_rows(law, scenario, points, compiled=None):
     does not (a matrix product on 2-vectors) is called member by member,
     correct at a member's cost.
     """
-    if _entrywise(law):
+    if written_on_entries(law):
         return True
     probe = [points[i % len(points)] for i in range(3)]
     members = Members(law, scenario, probe)
@@ -465,7 +458,7 @@ def sample_signals(plan, timepts, X):
     """``(q, dq, e, tau, eps)``, each (N, 2, T), from the states at the samples."""
     by_sample = np.moveaxis(X, 2, 1)                    # (nx, T, N)
     outputs = np.empty((len(plan.outputs), len(timepts), plan.n))
-    if _entrywise(plan.law) and not plan.per_member_law:
+    if written_on_entries(plan.law) and not plan.per_member_law:
         # The built-in laws take rows of any shape: a block of samples at once.
         for start in range(0, len(timepts), SAMPLE_BLOCK):
             part = slice(start, start + SAMPLE_BLOCK)

@@ -42,7 +42,7 @@ from .compiled import declare_block, once_per_run
 from .dynamics import ArmParams, forward_dynamics_entries
 from .errors import ParameterError
 from .scenario import UNKNOWN_TO_THE_CONTROLLER
-from .laws import LAWS, Gains, commanded_torque, get_law, state_derivative
+from .laws import Gains, commanded_torque, get_law, state_derivative, written_on_entries
 from .signals import JOINTS, indexed
 from .trajectories import Sinusoid, reference_entries
 
@@ -59,9 +59,6 @@ _UNKNOWN = UNKNOWN_TO_THE_CONTROLLER
 MODEL_PREFIX = "model_"
 
 _GAINS = ("kp", "kv", "ki")
-
-#: The torque functions of the built-in laws, which take (2, N) signals too.
-_ENTRYWISE_TORQUES = frozenset(law.torque for law in LAWS.values())
 
 
 def arm_params(arm):
@@ -281,8 +278,7 @@ def controller_system(law, model=None, gains=None, name="controller", output="ta
     if law.states:
         return _stateful_controller(law, inputs, slices, gains_from, name, output, params)
 
-    # By identity: a law's torque may be any callable, also an unhashable one.
-    entrywise = any(law.torque is torque for torque in _ENTRYWISE_TORQUES)
+    entrywise = written_on_entries(law)
 
     def torque(t, x, u, params):
         model = once_per_run(params, _model_from)

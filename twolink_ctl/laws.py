@@ -70,7 +70,7 @@ from .validation import suggest
 
 __all__ = ["Law", "LAWS", "Gains", "Param", "SIGNALS_A_LAW_READS", "get_law",
            "register_law", "load_law", "RESERVED_NAMES", "commanded_torque",
-           "state_derivative", "initial_law_state"]
+           "state_derivative", "initial_law_state", "written_on_entries"]
 
 
 # -- the built-in laws --------------------------------------------------------
@@ -118,6 +118,17 @@ LAWS = {law.name: law for law in (
         title="PD + gravity, no inertia matrix",
         formula="tau = Kp e + Kv de + G(q)"),
 ) + TEXTBOOK_LAWS}
+
+#: The torque functions of the built-in laws, written on entries: they take
+#: pairs of floats, and pairs of rows of arrays, as they come.
+_ENTRYWISE_TORQUES = tuple(law.torque for law in LAWS.values())
+
+
+def written_on_entries(law):
+    """Whether `law` is a built-in law without states, whose torque takes
+    its signals' entries as they come (floats, or rows of many samples or
+    members) -- by identity: a law's torque may be any callable."""
+    return not law.states and any(law.torque is torque for torque in _ENTRYWISE_TORQUES)
 
 
 def register_law(law, replace=False):
