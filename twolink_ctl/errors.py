@@ -14,8 +14,9 @@ from pathlib import Path
 
 __all__ = ["ParameterError", "SimulationError", "first_line", "described"]
 
-# Where an exception passed through that is not the user's own code.
-_LIBRARIES = ("twolink_ctl", "/control/", "/scipy/", "/numpy/")
+# Where an exception passed through that is not the user's own code: this
+# package's folder and the libraries it calls.
+_LIBRARIES = (str(Path(__file__).parent), "/control/", "/scipy/", "/numpy/")
 
 
 def first_line(err):

@@ -72,11 +72,11 @@ def temporaries(folder, token):
 
     An empty token names no file (``.NAME..part`` is nobody's).
     """
+    if not token:
+        return []
     try:
-        names = os.listdir(folder) if token else []
+        names = os.listdir(folder)
     except OSError:
-        names = []
-    if not names:
         return []
     match = re.compile(rf"\..+\.{re.escape(token)}(-\d+)?\.part").fullmatch
     return sorted(Path(folder) / name for name in names if match(name))
