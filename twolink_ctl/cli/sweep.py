@@ -229,8 +229,8 @@ def build_parser(prog=None):
              "poles, the smallest damping, and the Ki limit")
     own(runs, "--batch", action=argparse.BooleanOptionalAction, default=True,
         help="integrate the points together, each to its own tolerance (default, where "
-             "the law takes rows of members and there are 20 points or more: 30 to 80 "
-             "times faster for a thousand); --no-batch: one run per point, with its "
+             "the law takes rows of members and there are 20 points or more: about 80 "
+             "times faster for a thousand, the Performance page says); --no-batch: one run per point, with its "
              "own solver steps")
     own(runs, "--jobs", "-j", type=common.bounded_whole_argument(1, 1024), metavar="N",
         help="points run at the same time, in N processes (default: one per CPU; "
